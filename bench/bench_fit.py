@@ -10,7 +10,7 @@ measurement sets of Track A (bags/track_a_vertical and bags/track_a_lateral: 3 s
 positions, 40 Hz - 8 kHz, 50 lines per decade), and every fit starts a factor of two off every
 free parameter. Peak memory is the child's maximum resident set size.
 
-    .venv/bin/python bench/bench_fit.py                 # timings -> bench/RESULTS-fit.md
+    .venv/bin/python bench/bench_fit.py                 # timings -> bench/RESULTS.md
     .venv/bin/python bench/bench_fit.py --coverage 30   # plus the Monte Carlo study (slow)
 """
 from __future__ import annotations
@@ -149,8 +149,11 @@ def coverage(n_draws: int) -> list[dict]:
     return rows
 
 
+SECTION = "## Inverse fit benchmark (bench/bench_fit.py)"
+
+
 def write_results(rows: list[dict], cov: list[dict] | None) -> None:
-    lines = ["# Inverse fit benchmark (bench/bench_fit.py)", "",
+    lines = [SECTION, "",
              f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}; "
              f"{time.strftime('%Y-%m-%d %H:%M')}. Shared with other work, so times vary by tens of per cent.",
              "",
@@ -168,7 +171,7 @@ def write_results(rows: list[dict], cov: list[dict] | None) -> None:
                      f"{r['evaluations']} + {r['evaluations_global']} | {r['peak_rss_mb']:.0f} | "
                      f"{target if r['cache'] == 'warm' else '(reported)'} |")
     if cov:
-        lines += ["", "## Accuracy and coverage (Monte Carlo)", "",
+        lines += ["", "### Accuracy and coverage (Monte Carlo)", "",
                   "Synthetic data (test_inverse_synthesis.py: model + position variability, ~1 dB on "
                   "10 log10 decay, + hammer-test noise), 41 sleepers for synthesis and fit, mid-span "
                   "set only, start a factor of two off, multistart 2. *inside*: draws whose 95 % "
@@ -179,8 +182,20 @@ def write_results(rows: list[dict], cov: list[dict] | None) -> None:
             for j, n in enumerate(c["free"]):
                 lines.append(f"| {c['case']} | {n} | {c['inside'][j]}/{c['draws']} | "
                              f"{c['max_abs_error_pct'][j]:.2f} | {c['z_std'][j]:.2f} |")
-    (ROOT / "bench" / "RESULTS-fit.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
-    print("wrote bench/RESULTS-fit.md")
+    replace_section(ROOT / "bench" / "RESULTS.md", "\n".join(lines) + "\n")
+    print("updated bench/RESULTS.md")
+
+
+def replace_section(path: Path, text: str) -> None:
+    """Put ``text`` in place of this benchmark's section of RESULTS.md (or append it)."""
+    old = path.read_text(encoding="utf-8") if path.exists() else "# Benchmarks\n"
+    start = old.find(SECTION)
+    if start < 0:
+        new = old.rstrip("\n") + "\n\n" + text
+    else:
+        following = old.find("\n## ", start + len(SECTION))
+        new = old[:start] + text + (old[following:] if following >= 0 else "")
+    path.write_text(new, encoding="utf-8")
 
 
 def main() -> int:

@@ -5,12 +5,12 @@ position-to-position variability (about 1 dB scatter of 10 log10 decay) and cohe
 FRF noise (test_inverse_synthesis.py). Every fit starts a factor of two off every free parameter
 (alternately x2 and x0.5).
 
-Configurations: the accuracy and noise-free tests use the default model (2.5D FE rail Mesh 1,
-131 flexible sleepers, three pad springs), the product configuration. The coverage study runs
-10 fits per case and uses 41 sleepers for both synthesis and fit (the same model on both sides,
-so the study is still exact about what it tests - the reported intervals - at a third of the
-cost; with 41 sleepers the decay over the EN 15461 positions differs from the 131-sleeper
-model's by < 1 dB in 10 log10, which changes the data, not the honesty of the intervals).
+Configurations: the accuracy tests use the default model (2.5D FE rail Mesh 1, 131 flexible
+sleepers, three pad springs), the product configuration. The noise-free test (a joint fit of both
+directions) and the coverage study (10 fits per case) use 41 sleepers for both synthesis and fit:
+the same model on both sides, so these tests are still exact about what they test - recovery, and
+the reported intervals - at a fraction of the cost (with 41 sleepers the decay over the EN 15461 positions differs from the 131-sleeper model's
+by < 1 dB in 10 log10, which changes the data, not the honesty of the intervals).
 """
 from __future__ import annotations
 
@@ -67,14 +67,18 @@ def test_noisy_fit_meets_the_accuracy_targets(preset, direction):
 
 
 def test_noise_free_fit_recovers_the_truth_within_one_percent():
-    """Track B, both directions at once: all eight parameters, from a factor of two off."""
+    """Track B, both directions at once (the joint fit): all eight parameters, from a factor of two
+    off; 41 sleepers on both sides (recovery is a property of the algorithm, not of the model size)."""
     params = load_preset("track_b")
+    n_sleepers = 41
     sets = []
     for direction in ("vertical", "lateral"):
-        sets += synthetic_measurement_sets(params, direction, rng=0, variability_db=0.0, acceleration_noise=0.0,
-                                           above_sleeper=False)
+        exact = exact_track_responses(params, direction, n_sleepers=n_sleepers)
+        sets += synthetic_measurement_sets(params, direction, rng=0, exact=exact, variability_db=0.0,
+                                           acceleration_noise=0.0, above_sleeper=False)
     free = default_free_parameters(["vertical", "lateral"])
-    estimate = fit_track(sets, params, start=two_off(params, free))
+    estimate = fit_track(sets, params, start=two_off(params, free), model=ModelSpec(n_sleepers=n_sleepers),
+                         options=FitOptions(global_n_sleepers=n_sleepers))
     assert estimate.converged, estimate.status
     errors = relative_errors(estimate, params)
     assert len(errors) == 8
@@ -84,14 +88,18 @@ def test_noise_free_fit_recovers_the_truth_within_one_percent():
 
 @pytest.mark.parametrize("preset,direction", [
     ("track_a", "vertical"),
-    # Known failure, kept visible: Track B's lateral ballast stiffness is over-confident (6 of 10
-    # true values inside the 95 % interval in the CI run; z std 1.1-1.2 in a 70-draw Monte Carlo).
-    # Strict: the test reports as soon as the intervals become honest. Issue 5 stays open for it.
+    # Known failure, kept visible: Track B's lateral ballast stiffness has 6 of 10 true values inside
+    # the 95 % interval for these seeds (standardised errors 2.3-2.7 in four draws). Later evidence
+    # (bench/RESULTS.md, docs/inverse.md): 30/30 in a 30-draw Monte Carlo of this configuration
+    # with other seeds, and a 5.0 % miss rate (z std 0.97) over 600 draws of a linearised Monte Carlo
+    # of the same noise model - so possibly a fluctuation of these ten draws rather than a bias.
+    # Strict: the test reports as soon as it passes. Issue 5 stays open for it.
     pytest.param("track_b", "lateral", marks=pytest.mark.xfail(
         strict=True, reason="lateral ballast stiffness intervals of Track B are over-confident (6/10)")),
 ])
 def test_true_values_lie_in_the_reported_intervals(preset, direction):
-    """Coverage of the 95 % intervals over 10 seeded noise draws: at least 9 of 10 per parameter."""
+    """Coverage of the 95 % intervals over 10 seeded noise draws: at least 9 of 10 per parameter
+    (41 sleepers for the 20 fits)."""
     n_sleepers = 41
     params = load_preset(preset)
     exact = exact_track_responses(params, direction, n_sleepers=n_sleepers)
@@ -136,6 +144,25 @@ def test_few_valid_bands_give_wide_intervals_and_flags_not_a_confident_answer():
     fields = estimate.message_fields()
     for name in flagged:
         assert not fields["parameters"][name]["identifiable"] and np.isnan(fields["parameters"][name]["standard_error"])
+
+
+def test_bootstrap_option_gives_percentile_intervals():
+    """The residual bootstrap refits pseudo-data; its spread is of the size of the standard errors
+    (checked with 40 replicates: bootstrap sd / Jacobian se = 0.87-0.91 at a whitened residual rms
+    of 0.9); here only a few replicates, for the plumbing."""
+    params = load_preset("track_a")
+    exact = exact_track_responses(params, "vertical", n_sleepers=41)
+    sets = synthetic_measurement_sets(params, "vertical", rng=11, exact=exact, above_sleeper=False)
+    estimate = fit_track(sets, params, multistart=0, model=ModelSpec(n_sleepers=41),
+                         options=FitOptions(bootstrap=6))
+    assert estimate.uncertainty_method == "jacobian+bootstrap"
+    for name in estimate.free:
+        p = estimate.parameters[name]
+        low, high = p.bootstrap_interval_95
+        assert low < high
+        # within a few standard errors of the estimate, not somewhere else
+        assert abs(np.log(low / p.value)) < 4 * p.relative_standard_error
+        assert abs(np.log(high / p.value)) < 4 * p.relative_standard_error
 
 
 def test_inputs_are_checked():

@@ -38,7 +38,6 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any
 
 import numpy as np
 from scipy.stats import qmc
@@ -318,13 +317,6 @@ class _Objective:
 
 
 # ------------------------------------------------------------------------------------------ helpers
-def _normalise_direction(value) -> str:
-    d = str(getattr(value, "value", value)).strip().lower()
-    if d not in DIRECTIONS:
-        raise FitError(f"direction: 'vertical' or 'lateral' (got {value!r})")
-    return d
-
-
 def _restrict(mset: MeasurementSet, idx: np.ndarray) -> MeasurementSet:
     """The set on the lines ``idx`` only (for the cheap model's lines, a subset of the fit's)."""
     def cut(r: FrequencyResponse) -> FrequencyResponse:
@@ -625,7 +617,7 @@ def fit_track(measurements: Sequence[MeasurementSet], base: TrackParameters, *,
     # uncertainty -------------------------------------------------------------------------------------
     run.stage = "uncertainty"
     run.report("uncertainty from the Jacobian")
-    raw, predictions = final.evaluate(current)
+    _, predictions = final.evaluate(current)
     e = final.fun(current)
     if space.size:
         jac = final.jac(current)

@@ -14,12 +14,8 @@ Fit options are a plain mapping (the node's ``fit_options`` parameter is a JSON 
 Keys of ``options`` (FitOptions fields) and of ``weights`` (FitWeights fields) may also be given
 at the top level. Unknown keys raise ValueError naming them.
 
-Wiring: :func:`make_estimator` has the signature that
-:func:`track_dyn_ros.io.processor.default_estimator` expects of
-``track_dyn_ros.inverse.estimator.make_estimator``. It lives in this module, not under that name,
-so that the node and replay tests (which publish bursts of sets and expect "estimation not
-implemented") do not start running fits of seconds each before they are adapted; enabling it is
-one line in the processor (or ``estimator_factory=make_estimator`` for the node).
+Wiring: :func:`track_dyn_ros.io.processor.default_estimator` (used by the node and by
+``track-dyn replay``) calls :func:`make_estimator` with the processor's settings.
 """
 from __future__ import annotations
 
