@@ -483,8 +483,11 @@ def patch_and_point_receptances():
         patch = {d: rail.patch_vector(d, PATCH_WIDTH) for d in ("vertical", "lateral")}
         point = {d: rail.excitation_vector(d) for d in ("vertical", "lateral")}
         values = {key: [] for key in [("patch", d) for d in patch] + [("point", d) for d in point]}
+        values["transfer", "lateral"] = []
         for f in PATCH_FREQUENCIES:
             waves = rail.waves([f], None, cache=False)
+            side = point["lateral"]
+            values["transfer", "lateral"].append(waves.truncated(30).receptance(side, side, TRANSFER_X)[0, 0, 0])
             for d in patch:
                 values["patch", d].append(waves.receptance(patch[d], patch[d], [0.0],
                                                            patch_length=PATCH_WIDTH)[0, 0, 0, 0])
@@ -492,6 +495,20 @@ def patch_and_point_receptances():
         out[mesh] = {key: np.array(v) for key, v in values.items()}
         out[mesh]["cut_on"] = _first_cut_on(rail)
     return out
+
+
+def test_lateral_one_db_criterion_fails_even_for_mesh2_against_the_fine_mesh(patch_and_point_receptances):
+    """Why issue 2's "lateral transfers of Mesh 1 and Mesh 2 within 1 dB to 5 kHz" is not a
+    property of a good mesh: Mesh 2 (507 DOF) and the fine mesh (1485 DOF), whose web-bending
+    cut-ons are only 0.55 % apart (1821 / 1811 Hz), differ by more than 3 dB at 1831 Hz, the grid
+    point just above both (measured 4.7 dB at x = 0.3 m), while agreeing within 0.5 dB at 200 Hz,
+    1 kHz and 1.75 kHz. Near a cut-on the transfer changes by decibels per 0.1 % of frequency."""
+    r = patch_and_point_receptances
+    diff = np.abs(db(r["mesh2"]["transfer", "lateral"], r["fine"]["transfer", "lateral"]))
+    at = {f: np.argmin(np.abs(PATCH_FREQUENCIES - f)) for f in (200, 1000, 1750, 1830)}
+    assert all(r[m]["cut_on"] < PATCH_FREQUENCIES[at[1830]] for m in ("mesh2", "fine"))
+    assert np.max(diff[[at[200], at[1000], at[1750]]]) < 0.5
+    assert np.max(diff[at[1830]]) > 3.0
 
 
 def _between_cut_ons(r) -> np.ndarray:
