@@ -111,7 +111,7 @@ def timings() -> list[dict]:
     return rows
 
 
-def coverage(n_draws: int) -> list[dict]:
+def coverage(n_draws: int, first_seed: int = 5000, cases: list[str] | None = None) -> list[dict]:
     """Accuracy and coverage over n_draws noise draws per case (41 sleepers on both sides, start a
     factor of two off, multistart 2: the configuration of the coverage test)."""
     from test_inverse_synthesis import exact_track_responses, synthetic_measurement_sets
@@ -123,12 +123,14 @@ def coverage(n_draws: int) -> list[dict]:
     for preset in ("track_a", "track_b"):
         params = load_preset(preset)
         for direction in ("vertical", "lateral"):
+            if cases and f"{preset}_{direction}" not in cases:
+                continue
             exact = exact_track_responses(params, direction, n_sleepers=41)
             free = FREE[direction]
             start = {n: getattr(params, n) * (2.0 if i % 2 == 0 else 0.5) for i, n in enumerate(free)}
             z, err, inside, times = [], [], np.zeros(len(free), int), []
             for seed in range(n_draws):
-                sets = synthetic_measurement_sets(params, direction, rng=5000 + seed, exact=exact, above_sleeper=False)
+                sets = synthetic_measurement_sets(params, direction, rng=first_seed + seed, exact=exact, above_sleeper=False)
                 est = fit_track(sets, params, start=start, multistart=2, model=ModelSpec(n_sleepers=41),
                                 options=FitOptions(global_n_sleepers=41))
                 times.append(est.wall_time_s)
@@ -142,7 +144,7 @@ def coverage(n_draws: int) -> list[dict]:
                 z.append(row_z)
                 err.append(row_e)
             z, err = np.array(z), np.array(err)
-            rows.append({"case": f"{preset} {direction}", "free": free, "inside": inside.tolist(), "draws": n_draws,
+            rows.append({"case": f"{preset} {direction}", "seeds": f"{first_seed}-{first_seed + n_draws - 1}", "free": free, "inside": inside.tolist(), "draws": n_draws,
                          "max_abs_error_pct": (100 * np.abs(err).max(axis=0)).tolist(),
                          "z_std": z.std(axis=0).tolist(), "mean_time_s": float(np.mean(times))})
             print(rows[-1], flush=True)
@@ -202,6 +204,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--child", default=None, help=argparse.SUPPRESS)
     parser.add_argument("--coverage", type=int, default=0, help="noise draws per case for the Monte Carlo study")
+    parser.add_argument("--first-seed", type=int, default=5000, help="seed of the first Monte Carlo draw")
+    parser.add_argument("--cases", nargs="*", default=None,
+                        help="Monte Carlo cases to run, e.g. track_b_lateral (default: all four)")
     parser.add_argument("--coverage-json", type=Path, default=None,
                         help="write the Monte Carlo rows to / read them from this JSON file")
     parser.add_argument("--skip-timings", action="store_true", help=argparse.SUPPRESS)
@@ -211,7 +216,7 @@ def main() -> int:
         return 0
     cov = None
     if args.coverage:
-        cov = coverage(args.coverage)
+        cov = coverage(args.coverage, args.first_seed, args.cases)
         if args.coverage_json:
             args.coverage_json.write_text(json.dumps(cov), encoding="utf-8")
     elif args.coverage_json and args.coverage_json.exists():

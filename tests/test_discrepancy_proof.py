@@ -1,12 +1,22 @@
 """Proof of the discrepancy workflow on data in which effects are hidden (seeded draws).
 
 For every catalogued effect, 5 tracks are drawn at random (pad and ballast within realistic
-ranges, the effect's parameters within realistic ranges), a hammer test is synthesised with
-simulated measurement noise, and the workflow diagnoses it starting from the baseline model
-(Timoshenko beam rail, mass sleepers, one pad spring, no effect). It must name the hidden effect
-in at least 4 of 5 draws, and the misfit must shrink by at least 50 % when it does. Data with no
-hidden effect: no effect named in at least 9 of 10. Two hidden effects: both named within two
-iterations in at least 3 of 5. Draws run in two processes (2 cores).
+ranges, the effect's parameters within realistic ranges), a hammer test is synthesised with the
+noise of the estimation tests - position-to-position variability of the transfer FRFs (3 dB per
+position, about 1 dB on 10 log10 decay rates) and simulated hammer-test noise - and the workflow
+diagnoses it starting from the baseline model (Timoshenko beam rail, mass sleepers, one pad
+spring, no effect). It must name the hidden effect first in at least 4 of 5 draws, and when it
+does the gap must shrink by at least 50 %.
+
+The gap is the RMS difference (dB) between the fitted model and the noise-free truth, over the
+10 log10 decay rates and 20 log10 mobilities the workflow compares - the model-measurement
+disagreement the workflow exists to remove. The RMS residual against the noisy data (the misfit)
+cannot shrink by half when the effect's own contribution is below the noise (about 0.5-0.9 dB of
+misfit remains in the null draws, from the decay-rate scatter alone); for it the test requires
+that it shrinks and that the final residuals are consistent with the noise. Both are printed.
+
+Data with no hidden effect: no effect named in at least 9 of 10. Two hidden effects: both named
+within two iterations in at least 3 of 5. Draws run in two processes (2 cores).
 """
 import os
 from concurrent.futures import ProcessPoolExecutor
@@ -38,8 +48,10 @@ def outcomes():
     errors = [r for r in results if isinstance(r, str)]
     assert not errors, "\n".join(errors)
     for r in results:
-        print(f"{'+'.join(r.hidden) or 'none':45s} seed {r.seed}: named {r.named}, misfit "
-              f"{r.misfit_before_db:.2f} -> {r.misfit_after_db:.2f} dB ({r.elapsed_s:.0f} s)")
+        print(f"{'+'.join(r.hidden) or 'none':45s} seed {r.seed}: named {r.named}, gap "
+              f"{r.gap_before_db:.2f} -> {r.gap_after_db:.2f} dB, misfit {r.misfit_before_db:.2f} -> "
+              f"{r.misfit_after_db:.2f} dB{'' if r.final_consistent else ' (not consistent with noise)'} "
+              f"({r.elapsed_s:.0f} s)")
     return results
 
 
@@ -50,7 +62,9 @@ def test_each_hidden_effect_is_named_and_the_gap_shrinks(outcomes, effect):
     named = [r for r in draws if r.named[:1] == (effect,)]
     assert len(named) >= 4, [(r.seed, r.named) for r in draws]
     for r in named:
-        assert r.misfit_after_db <= 0.5 * r.misfit_before_db, (r.seed, r.misfit_before_db, r.misfit_after_db)
+        assert r.gap_after_db <= 0.5 * r.gap_before_db, (r.seed, r.gap_before_db, r.gap_after_db)
+        assert r.misfit_after_db < r.misfit_before_db and r.final_consistent, (r.seed, r.misfit_before_db,
+                                                                               r.misfit_after_db)
 
 
 def test_no_effect_is_named_when_none_is_hidden(outcomes):

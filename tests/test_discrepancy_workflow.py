@@ -48,6 +48,19 @@ def test_effects_change_the_model_where_they_should():
     assert np.isclose(longer.mid_span_x() - longer.above_sleeper_x(), 0.65 * params.sleeper_spacing)
 
 
+@pytest.mark.parametrize("hidden", [(name,) for name in EFFECTS] + [("cross_section_deformation", "flexible_sleeper")])
+def test_the_proof_truth_reproduces_noise_free_synthetic_data(hidden):
+    """The proof's gap is measured against the true model on the fitter's bands and lines; that
+    must be what the synthesis made (the two build their models by different code paths: the
+    synthesis from the full parameters, the fitter from the known base and the fitted ones)."""
+    from track_dyn_ros.inverse.effect_fit import EffectFitter
+    from track_dyn_ros.inverse.scenarios import draw_scenario, known_base, synthesize, truth_prediction
+
+    scenario = draw_scenario(hidden, 7)
+    fitter = EffectFitter([synthesize(scenario, variability_db=0.0, acceleration_noise=0.0)], known_base(scenario))
+    assert np.max(np.abs(truth_prediction(fitter, scenario) - fitter.measured)) < 1e-6
+
+
 def test_a_new_effect_is_one_registration_and_the_workflow_tries_it():
     name = "test_only_stiffer_ballast"
     register_effect(Effect(name=name, description="a test effect: ballast stiffer by a fitted factor " * 2,

@@ -128,3 +128,64 @@ def test_bands_and_lines_with_poor_coherence_are_not_used():
     assert p.n_bands == 0 and p.n_mobility_lines == p.frequency_hz.size and not p.at_mid_span
     # without coherence (or with one average) the random error is unknown: zero, not invented
     assert np.all(p.mobility_variance_db2 == 0)
+
+
+def _single_wave_with_variability(sigma_db, draws, f, distances):
+    from track_dyn_ros.model.hammer_test import position_variability
+    exact = single_wave_receptance(f, distances, np.geomspace(6, 1.0, f.size))
+    rng = np.random.default_rng(42)
+    return exact, [exact * position_variability(f, distances.size, sigma_db, rng) for _ in range(draws)]
+
+
+def test_position_scatter_is_zero_for_a_smooth_decay_and_found_in_scattered_data():
+    """The scatter estimate (second differences along whole spans, median-based) against the
+    actual band-level scatter of synthetic position variability (3 dB per position), and zero
+    for a single decaying wave (its level is linear in distance)."""
+    from track_dyn_ros.inverse.data import position_scatter_db
+
+    f = np.geomspace(40, 8000, 116)
+    distances = np.asarray(EN15461_POSITIONS_IN_SPANS) * 0.6
+    exact, scattered = _single_wave_with_variability(3.0, 30, f, distances)
+
+    def prepared(values):
+        mset = measurement_set_from_receptance(values, f, distances, site_id="s", track_id="t",
+                                               direction="vertical", sleeper_spacing_m=0.6,
+                                               excitation_offset_m=0.3, quantity="receptance")
+        return prepare_measurement_set(mset)
+
+    assert prepared(exact).position_scatter_db < 1e-3       # (decay varies a little within a band)
+    smooth = decay_rate(f, exact, distances, direction="vertical", source="model")
+    estimates, deviations = [], []
+    for values in scattered:
+        p = prepared(values)
+        estimates.append(p.position_scatter_db)
+        d = decay_rate(f, values, distances, direction="vertical", source="measured", level_floor_db=None)
+        deviations.append((d.relative_levels_db - smooth.relative_levels_db)[1:])
+    actual = float(np.std(deviations))                     # band-level scatter actually present
+    assert 2.0 < actual < 3.2
+    assert np.mean(estimates) == pytest.approx(actual, rel=0.15)
+    assert np.std(estimates) < 0.25 * actual                 # a usable estimate from one set
+    # too few positions: not estimated
+    assert position_scatter_db(np.zeros((3, 4)), distances[:3], np.full(4, 3), 0.6) == (0.0, 0)
+
+
+def test_decay_variance_from_position_scatter_matches_simulation():
+    """The propagated variance of 10 log10 decay (first order in the log-normal band-energy
+    scatter) against Monte Carlo of position variability alone, with the scatter known."""
+    from track_dyn_ros.inverse.data import _scatter_variance
+
+    f = np.geomspace(40, 8000, 116)
+    distances = np.asarray(EN15461_POSITIONS_IN_SPANS) * 0.6
+    exact, scattered = _single_wave_with_variability(2.0, 400, f, distances)
+    reference = decay_rate(f, exact, distances, direction="vertical", source="model")
+    levels = np.array([decay_rate(f, v, distances, direction="vertical", source="measured",
+                                  level_floor_db=None).decay_level_db() for v in scattered])
+    band_scatter = np.std([decay_rate(f, v, distances, direction="vertical", source="measured",
+                                      level_floor_db=None).relative_levels_db[1:]
+                           - reference.relative_levels_db[1:] for v in scattered])
+    used = np.full(reference.band_centres_hz.size, distances.size)
+    predicted = _scatter_variance(f, exact, distances, reference.band_lower_hz, reference.band_upper_hz, used,
+                                  band_scatter)
+    ratio = np.var(levels, axis=0) / predicted
+    assert np.all((ratio > 0.6) & (ratio < 1.6)), ratio
+    assert 0.8 < np.median(ratio) < 1.25, ratio

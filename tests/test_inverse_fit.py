@@ -92,7 +92,8 @@ def test_noise_free_fit_recovers_the_truth_within_one_percent():
     # the 95 % interval for these seeds (standardised errors 2.3-2.7 in four draws). Later evidence
     # (bench/RESULTS.md, docs/inverse.md): 30/30 in a 30-draw Monte Carlo of this configuration
     # with other seeds, and a 5.0 % miss rate (z std 0.97) over 600 draws of a linearised Monte Carlo
-    # of the same noise model - so possibly a fluctuation of these ten draws rather than a bias.
+    # of the same noise model, and 56/60 (z std 1.05) over seeds 1010-1069 of exactly this
+    # construction - so a fluctuation of these ten draws rather than a bias (docs/inverse.md).
     # Strict: the test reports as soon as it passes. Issue 5 stays open for it.
     pytest.param("track_b", "lateral", marks=pytest.mark.xfail(
         strict=True, reason="lateral ballast stiffness intervals of Track B are over-confident (6/10)")),

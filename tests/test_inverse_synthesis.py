@@ -4,7 +4,8 @@ The data are what the coupled track model predicts for a track, turned into a me
 
 * exact receptances of the model at the 29 EN 15461 positions from mid-span, and the point
   receptance above a sleeper (:func:`exact_track_responses`);
-* position-to-position variability of the transfer FRFs (:func:`position_variability`): a real
+* position-to-position variability of the transfer FRFs
+  (:func:`track_dyn_ros.model.hammer_test.position_variability`): a real
   track is not perfectly periodic and no two accelerometer positions see the same local support,
   so each transfer FRF deviates from the model by a random gain that varies smoothly with
   frequency (independent Gaussian levels in dB at the one-third-octave centres, interpolated in
@@ -23,15 +24,13 @@ import numpy as np
 import pytest
 
 from track_dyn_ros.io.synthetic import measurement_set_from_receptance, simulate_hammer_test
+from track_dyn_ros.model.hammer_test import POSITION_VARIABILITY_DB as VARIABILITY_DB, position_variability
 from track_dyn_ros.model.decay import EN15461_POSITIONS_IN_SPANS, decay_rate, third_octave_bands
 from track_dyn_ros.model.measurement import MeasurementSet
 from track_dyn_ros.model.parameters import TrackParameters, load_preset
 from track_dyn_ros.model.track import TrackModel
 from track_dyn_ros.model.waveguide import default_frequencies
 
-#: Level (dB, standard deviation) of the position-to-position variability that makes the measured
-#: 10 log10(decay rate) scatter by about 1 dB rms (see test_variability_gives_about_one_db...).
-VARIABILITY_DB = 3.0
 #: The paper's analysis grid: 40 Hz - 8 kHz, 50 points per decade.
 FREQUENCIES_HZ = default_frequencies()
 
@@ -55,27 +54,6 @@ def exact_track_responses(params: TrackParameters, direction: str, frequency_hz:
     alpha = model.receptance(frequency_hz, excitation_x=np.array([xm, xs]),
                              response_x=np.concatenate([xm + positions, [xs]]))
     return ExactResponses(np.asarray(frequency_hz, float), positions, alpha[:, :-1, 0].T, alpha[:, -1, 1])
-
-
-def position_variability(frequency_hz: np.ndarray, n_positions: int, sigma_db: float,
-                         rng: np.random.Generator) -> np.ndarray:
-    """Amplitude gains (n_positions, nf) > 0; row 0 (the point FRF) is 1. The level 10 log10 of
-    the power gain is a Gaussian process in log-frequency: independent standard normals at the
-    one-third-octave centres (and one knot beyond each end), interpolated linearly in log f and
-    renormalised to unit variance between knots, times sigma_db, plus the mean
-    -sigma^2 ln10 / 20 dB that makes E[power gain] = 1 at every frequency."""
-    f = np.asarray(frequency_hz, float)
-    centres, _, _ = third_octave_bands(f[0] / 1.2, f[-1] * 1.2)
-    knots = np.log(np.concatenate([[f[0] / 1.3], centres, [f[-1] * 1.3]]))
-    u = np.log(f)
-    k = np.clip(np.searchsorted(knots, u) - 1, 0, knots.size - 2)
-    w = (u - knots[k]) / (knots[k + 1] - knots[k])
-    spread = np.sqrt(w ** 2 + (1 - w) ** 2)          # std of the interpolated unit normals
-    z = rng.standard_normal((n_positions, knots.size))
-    level = ((1 - w) * z[:, k] + w * z[:, k + 1]) / spread
-    power_db = -sigma_db ** 2 * np.log(10.0) / 20.0 + sigma_db * level
-    power_db[0] = 0.0
-    return 10.0 ** (power_db / 20.0)
 
 
 def synthetic_measurement_sets(params: TrackParameters, direction: str, *, rng: int | np.random.Generator,

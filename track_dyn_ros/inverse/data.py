@@ -10,7 +10,11 @@ cost grows with the number of frequencies), and computes on exactly those lines
   are the same functional of their FRFs and the objective has no jumps where a position crosses
   the floor);
 * the measured point-mobility level 20 log10 |Y| (dB re 1 m s^-1 N^-1);
-* their random-error (co)variances from the coherence and the number of averages.
+* their random-error (co)variances from the coherence and the number of averages;
+* the position-to-position scatter of the transfer levels (:func:`position_scatter_db`) and the
+  decay-rate variance it causes: on a real track no two accelerometer positions see the same
+  local support, so the band level of each position deviates from a smooth decay curve by a
+  random amount that no coherence shows, and it is often the largest error of a decay rate.
 
 Random error of an H1 estimate (Bendat & Piersol, Random Data, 4th ed., §9.2.3): with ordinary
 coherence g and n averages, H1 = H (1 + d) with E|d|^2 = eps = (1 - g) / (n g), so
@@ -41,7 +45,7 @@ from track_dyn_ros.model.decay import (
 )
 from track_dyn_ros.model.measurement import MeasurementSet, Quantity
 
-__all__ = ["PreparedSet", "prepare_measurement_set", "fit_lines", "DB_PER_NEPER_AMPLITUDE"]
+__all__ = ["PreparedSet", "prepare_measurement_set", "fit_lines", "position_scatter_db", "DB_PER_NEPER_AMPLITUDE"]
 
 #: 20 / ln 10: dB of an amplitude ratio per neper.
 DB_PER_NEPER_AMPLITUDE = 20.0 / np.log(10.0)
@@ -70,6 +74,8 @@ class PreparedSet:
     Mobility: mobility_mask (nf,) lines used (coherence high enough); mobility_level_db (nf,)
     measured 20 log10 |Y / (1 m s^-1 N^-1)|; mobility_variance_db2 (nf,) its random-error variance.
     n_bands_total: bands the data cover before the validity checks (for reporting).
+    position_scatter_db: the estimated position-to-position scatter of the band levels (dB, 0 if
+    not estimated), included in decay_covariance_db2.
     """
 
     label: str
@@ -90,6 +96,7 @@ class PreparedSet:
     mobility_level_db: np.ndarray
     mobility_variance_db2: np.ndarray
     n_bands_total: int
+    position_scatter_db: float = 0.0
 
     @property
     def distances_m(self) -> np.ndarray:
@@ -224,16 +231,71 @@ def _decay_covariance(f: np.ndarray, values: np.ndarray, eps: np.ndarray, distan
     return g.T @ g
 
 
+#: Fewer second differences than this: the position scatter is not estimated (taken as 0).
+MIN_SCATTER_SAMPLES = 8
+
+
+def position_scatter_db(levels_db: np.ndarray, distances_m: np.ndarray, used: np.ndarray,
+                        sleeper_spacing_m: float) -> tuple[float, int]:
+    """Position-to-position scatter (dB, one standard deviation) of the band levels of single
+    transfer positions about a smooth decay curve, pooled over the set's bands, and the number of
+    samples it rests on.
+
+    levels_db (n_pos, nb): band levels relative to the point FRF (as from
+    :func:`~track_dyn_ros.model.decay.decay_rate`), positions sorted by distance, row 0 the point
+    FRF; used (nb,): positions used per band. Only positions a whole number of sleeper spans from
+    the excitation are compared (the same place within a bay, so the periodic near-field pattern
+    of the bay - mid-span against above-sleeper levels - is not taken for scatter). Along those,
+    each interior position's level minus the linear interpolation of its two neighbours in
+    distance (zero for an exponential decay) has variance sigma^2 (1 + a^2 + b^2) for independent
+    scatter sigma (a, b the interpolation weights). The scale is the median absolute value of the
+    normalised differences / 0.6745 (Gaussian-consistent), so that the few positions where the
+    decay curve is really curved (near field, two waves of different decay) do not count as
+    scatter; checked against the synthetic variability in the tests."""
+    x = np.asarray(distances_m, float)
+    spans = x / sleeper_spacing_m
+    same_phase = (np.abs(spans - np.round(spans)) < 1e-3) & (np.round(spans) >= 1)
+    z = []
+    for b in range(levels_db.shape[1]):
+        idx = np.flatnonzero(same_phase & (np.arange(x.size) < used[b]))
+        if idx.size < 3:
+            continue
+        x0, x1, x2 = x[idx[:-2]], x[idx[1:-1]], x[idx[2:]]
+        a = (x2 - x1) / (x2 - x0)
+        d = levels_db[idx[1:-1], b] - a * levels_db[idx[:-2], b] - (1 - a) * levels_db[idx[2:], b]
+        z.append(d / np.sqrt(1 + a ** 2 + (1 - a) ** 2))
+    z = np.concatenate(z) if z else np.zeros(0)
+    z = z[np.isfinite(z)]
+    if z.size < MIN_SCATTER_SAMPLES:
+        return 0.0, int(z.size)
+    return float(np.median(np.abs(z)) / 0.6745), int(z.size)
+
+
+def _scatter_variance(f: np.ndarray, values: np.ndarray, distances: np.ndarray, lower: np.ndarray,
+                      upper: np.ndarray, used: np.ndarray, scatter_db: float) -> np.ndarray:
+    """Variance (nb,) of 10 log10 decay from independent log-normal scatter of the band energies
+    of the transfer positions (scatter_db: standard deviation of their levels): with
+    S_b = sum_n dx_nb E_nb / E_0b, var(S_b) = (exp(s^2) - 1) sum_{n >= 1} (dx_nb E_nb / E_0b)^2,
+    s = scatter_db ln10 / 10, and var(10 log10 D_b) = (10 / ln 10)^2 var(S_b) / S_b^2."""
+    energy = band_energy_average(f, np.abs(values) ** 2, lower, upper)          # (n_pos, nb)
+    term = position_weights(distances, used - 1) * energy / energy[0]
+    s = np.sum(term, axis=0)
+    relative = np.expm1((scatter_db * np.log(10.0) / 10.0) ** 2)
+    return _DB_PER_NEPER_POWER ** 2 * relative * np.sum(term[1:] ** 2, axis=0) / s ** 2
+
+
 def prepare_measurement_set(mset: MeasurementSet, *, label: str = "", points_per_decade: float | None = 50.0,
                             band_range_hz: tuple[float, float] = DEFAULT_BAND_RANGE_HZ,
                             level_floor_db: float | None = -15.0, min_coherence: float = 0.5,
-                            smooth_octaves: float | None = 1 / 3) -> PreparedSet:
+                            smooth_octaves: float | None = 1 / 3, position_scatter: bool = True) -> PreparedSet:
     """Reduce a measurement set to the fit's quantities (see the module docstring).
 
     A band is valid when at least two positions (the point FRF and a transfer) pass the level
     floor and the point FRF's mean coherence over the band's lines is at least ``min_coherence``;
     a mobility line is used when its coherence is at least ``min_coherence``. The random errors
-    are smoothed over +-``smooth_octaves`` (see :func:`smoothed_relative_error`; None: raw)."""
+    are smoothed over +-``smooth_octaves`` (see :func:`smoothed_relative_error`; None: raw).
+    ``position_scatter``: estimate the position-to-position scatter and add the decay-rate
+    variance it causes (:func:`position_scatter_db`)."""
     mset.validate()
     direction = mset.direction.value
     f_all = mset.frequency_hz
@@ -262,6 +324,7 @@ def prepare_measurement_set(mset: MeasurementSet, *, label: str = "", points_per
     band_c = band_l = band_u = level = empty
     used = np.zeros(0, int)
     cov = np.zeros((0, 0))
+    scatter = 0.0
     if len(mset.transfers) and centres.size:
         distances = np.abs(offsets)
         order = np.argsort(distances, kind="stable")
@@ -277,6 +340,12 @@ def prepare_measurement_set(mset: MeasurementSet, *, label: str = "", points_per
             used = measured.positions_used[valid].astype(int)
             level = measured.decay_level_db()[valid]
             cov = _decay_covariance(f, values[order], eps[order], distances[order], band_l, band_u, used)
+        if position_scatter:
+            scatter, _ = position_scatter_db(measured.relative_levels_db, distances[order],
+                                             measured.positions_used, float(mset.sleeper_spacing_m))
+            if scatter > 0 and valid.any():
+                cov = cov + np.diag(_scatter_variance(f, values[order], distances[order], band_l, band_u, used,
+                                                      scatter))
     # point mobility
     mobility = mset.point.as_quantity(Quantity.MOBILITY).values[idx]
     mask = np.abs(mobility) > 0
@@ -293,7 +362,8 @@ def prepare_measurement_set(mset: MeasurementSet, *, label: str = "", points_per
         band_upper_hz=_readonly(band_u), positions_used=_readonly(used), decay_level_db=_readonly(level),
         decay_covariance_db2=_readonly(cov), mobility_mask=_readonly(mask),
         mobility_level_db=_readonly(np.where(mask, mob_level, np.nan)),
-        mobility_variance_db2=_readonly(mob_var), n_bands_total=int(centres.size))
+        mobility_variance_db2=_readonly(mob_var), n_bands_total=int(centres.size),
+        position_scatter_db=scatter)
 
 
 def prepare_all(msets: Sequence[MeasurementSet], **options) -> list[PreparedSet]:

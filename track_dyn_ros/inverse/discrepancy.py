@@ -153,6 +153,21 @@ class DiscrepancyReport:
         return "\n".join(lines)
 
 
+def _converged(fitter: Fitter, fit: FitSummary) -> FitSummary:
+    """The accepted configuration refitted from its own values and from the default start, the
+    best kept. Otherwise the next iteration's candidates are credited with what is only a better
+    fit of this configuration: more iterations (the evaluation budget can end first), or another
+    basin - a baseline that compensated a missing effect with extreme values leaves the fit with
+    the effect in the wrong basin, and a candidate refitted from elsewhere would find the right
+    one with its own parameter at its null value."""
+    best = fit
+    for start in (fit.values, None):
+        again = fitter(fit.config, start)
+        if again.bic < best.bic:
+            best = again
+    return best
+
+
 def diagnose(fitter: Fitter, *, directions: Sequence[str], baseline: ModelConfig = BASELINE,
              catalogue: Sequence[str] | None = None, max_iterations: int = 3,
              threshold: float = 10.0, screening_evaluations: int = 30,
@@ -210,10 +225,12 @@ def diagnose(fitter: Fitter, *, directions: Sequence[str], baseline: ModelConfig
                                       delta_bic=full.bic - current.bic, values=full.values)
                 scores[i] = best
         if best.delta_bic < -threshold:
+            say(f"refitting with {best.effect} from its estimate and from the default start")
+            accepted = _converged(fitter, fits[best.effect])
             reason = (f"lowers the BIC by {-best.delta_bic:.1f} (misfit {current.misfit_db:.2f} -> "
-                      f"{best.misfit_db:.2f} dB)")
+                      f"{accepted.misfit_db:.2f} dB)")
             report.iterations.append(DiscrepancyIteration(current, scores, best.effect, reason))
-            current = fits[best.effect]
+            current = accepted
             report.final = current
         else:
             report.iterations.append(DiscrepancyIteration(

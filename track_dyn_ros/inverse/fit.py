@@ -116,8 +116,10 @@ class FitOptions:
 
     points_per_decade: fit lines per decade (measured lines are thinned to this; None keeps all).
     band_range_hz: one-third-octave bands considered. level_floor_db: EN 15461 floor (dB, < 0).
-    min_coherence: bands/lines with a lower (point-FRF) coherence are not used. bounds: per
-    parameter (low, high) SI, overriding DEFAULT_BOUNDS.
+    min_coherence: bands/lines with a lower (point-FRF) coherence are not used. position_scatter:
+    estimate the position-to-position scatter of the transfer levels from the data and include
+    the decay-rate error it causes (inverse.data.position_scatter_db). bounds: per parameter
+    (low, high) SI, overriding DEFAULT_BOUNDS.
     Global stage: global_samples (Sobol points; None: 4 per free parameter, rounded up to a power
     of two), global_box_factor (the box is start / factor .. start * factor), global_n_sleepers,
     global_points_per_decade, global_rail (None: the fitted model's rail), global_max_evaluations
@@ -137,6 +139,7 @@ class FitOptions:
     band_range_hz: tuple[float, float] = DEFAULT_BAND_RANGE_HZ
     level_floor_db: float | None = -15.0
     min_coherence: float = 0.5
+    position_scatter: bool = True
     bounds: Mapping[str, tuple[float, float]] | None = None
     global_samples: int | None = None
     global_box_factor: float = 3.0
@@ -521,7 +524,7 @@ def fit_track(measurements: Sequence[MeasurementSet], base: TrackParameters, *,
     # data ------------------------------------------------------------------------------------------
     run.report(f"preparing {len(msets)} measurement set(s)")
     prep_opts = dict(band_range_hz=options.band_range_hz, level_floor_db=options.level_floor_db,
-                     min_coherence=options.min_coherence)
+                     min_coherence=options.min_coherence, position_scatter=options.position_scatter)
     full_sets: dict[str, list[PreparedSet]] = {d: [] for d in directions}
     cheap_sets: dict[str, list[PreparedSet]] = {d: [] for d in directions}
     for i, m in enumerate(msets):

@@ -2,7 +2,8 @@
 
 A scenario draws a track around a preset (pad and ballast values within realistic ranges), the
 hidden effects' parameters within realistic ranges, and synthesises a measurement set with the
-noise and coherence of a simulated hammer test. The fit does not know the truth; it starts from
+noise of the estimation tests: position-to-position variability of the transfer FRFs (about
+1 dB scatter of 10 log10 decay rates) and the noise and coherence of a simulated hammer test. The fit does not know the truth; it starts from
 the preset.
 """
 from __future__ import annotations
@@ -71,23 +72,34 @@ def draw_scenario(effects: Sequence[str], seed: int, *, preset: str = "track_a",
 
 
 def synthesize(scenario: Scenario, frequency_hz: np.ndarray | None = None, *, n_averages: int = 10,
-               acceleration_noise: float = 2e-4) -> MeasurementSet:
-    """The scenario's hammer test (mid-span, EN 15461 positions) with simulated noise."""
-    from track_dyn_ros.model.hammer_test import synthesize_hammer_test
+               acceleration_noise: float = 2e-4, variability_db: float | None = None) -> MeasurementSet:
+    """The scenario's hammer test (mid-span, EN 15461 positions) with position variability
+    (default POSITION_VARIABILITY_DB per position) and simulated hammer-test noise."""
+    from track_dyn_ros.model.hammer_test import POSITION_VARIABILITY_DB, synthesize_hammer_test
+    if variability_db is None:
+        variability_db = POSITION_VARIABILITY_DB
     f = np.geomspace(40.0, 8000.0, 116) if frequency_hz is None else np.asarray(frequency_hz, float)
     model = build_track_model(scenario.params, scenario.direction, scenario.config, scenario.extra)
     return synthesize_hammer_test(model, f, site_id="synthetic", track_id="+".join(scenario.config.effects) or "none",
                                   n_averages=n_averages, acceleration_noise=acceleration_noise,
-                                  rng=scenario.seed)
+                                  variability_db=variability_db, rng=scenario.seed)
 
 
 @dataclass(frozen=True)
 class ProofOutcome:
+    """One proof case. misfit_*: RMS residual against the noisy data (dB; its floor is the
+    noise). gap_*: RMS difference between the fitted model and the noise-free truth on the same
+    bands and lines (dB): what the workflow exists to shrink. final_consistent: the final fit's
+    residuals are consistent with the noise."""
+
     hidden: tuple[str, ...]
     seed: int
     named: tuple[str, ...]
     misfit_before_db: float
     misfit_after_db: float
+    gap_before_db: float
+    gap_after_db: float
+    final_consistent: bool
     iterations: int
     elapsed_s: float
 
@@ -101,6 +113,23 @@ def run_case_safely(hidden: Sequence[str], seed: int) -> "ProofOutcome | str":
         return f"{'+'.join(hidden) or 'none'} seed {seed}: " + traceback.format_exc(limit=4)
 
 
+def known_base(scenario: Scenario, preset: str = "track_a") -> TrackParameters:
+    """What the diagnosis is given: the preset (the fits start from it) with the parameters of
+    the other direction, which a test in one direction does not determine, at their true values
+    (known from a test in that direction). A lateral model still depends on them (the vertical
+    pad stiffness resists roll through a distributed pad)."""
+    from track_dyn_ros.inverse.parameters import default_free_parameters
+    free = set(default_free_parameters([scenario.direction]))
+    return load_preset(preset).replace(**{k: getattr(scenario.params, k) for k in TRACK_RANGES if k not in free})
+
+
+def truth_prediction(fitter, scenario: Scenario) -> np.ndarray:
+    """The true model (the scenario's configuration and values) on the fitter's bands and lines."""
+    values = {n: getattr(scenario.params, n) for n in fitter.free}
+    values.update(scenario.extra)
+    return fitter.predict(scenario.config, values)
+
+
 def run_case(hidden: Sequence[str], seed: int, *, preset: str = "track_a") -> ProofOutcome:
     """Synthesise a scenario with ``hidden`` effects and diagnose it from the baseline."""
     import time
@@ -112,7 +141,14 @@ def run_case(hidden: Sequence[str], seed: int, *, preset: str = "track_a") -> Pr
     scenario = draw_scenario(hidden, seed, preset=preset)
     mset = synthesize(scenario)
     baseline = ModelConfig(n_sleepers=scenario.config.n_sleepers)
-    fitter = EffectFitter([mset], load_preset(preset))
+    fitter = EffectFitter([mset], known_base(scenario, preset))
     report = diagnose(fitter, directions=[scenario.direction], baseline=baseline)
+    elapsed = time.perf_counter() - t0
+    truth = truth_prediction(fitter, scenario)
+
+    def gap(fit) -> float:
+        return float(np.sqrt(np.mean((fitter.predict(fit.config, fit.values) - truth) ** 2)))
+
     return ProofOutcome(tuple(hidden), seed, report.effects_named, report.misfit_before_db,
-                        report.misfit_after_db, len(report.iterations), time.perf_counter() - t0)
+                        report.misfit_after_db, gap(report.baseline), gap(report.final),
+                        report.final.consistent_with_noise(), len(report.iterations), elapsed)

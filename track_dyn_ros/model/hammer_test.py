@@ -23,7 +23,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from track_dyn_ros.model.decay import EN15461_POSITIONS_IN_SPANS
+from track_dyn_ros.model.decay import EN15461_POSITIONS_IN_SPANS, third_octave_bands
 from track_dyn_ros.model.measurement import (
     Direction,
     FrequencyResponse,
@@ -41,7 +41,13 @@ __all__ = [
     "analytic_measurement_set",
     "measurement_set_from_receptance",
     "synthesize_hammer_test",
+    "position_variability",
+    "POSITION_VARIABILITY_DB",
 ]
+
+#: Level (dB, standard deviation per position) of the position-to-position variability that makes
+#: the measured 10 log10(decay rate) scatter by about 1 dB rms (tests/test_inverse_synthesis.py).
+POSITION_VARIABILITY_DB = 3.0
 
 # Rail 56E1 bending (DESIGN.md): EI vertical 4.86 MN m^2, lateral 0.88 MN m^2, 56.3 kg/m.
 _RAIL_BENDING_STIFFNESS = {Direction.VERTICAL: 4.86e6, Direction.LATERAL: 0.88e6}
@@ -54,6 +60,32 @@ def hammer_force_spectrum(frequency_hz: np.ndarray, *, force_amplitude_n: float 
     cut-off, falling as f^-2 above it: F0 / sqrt(1 + (f / f_c)^4)."""
     f = np.asarray(frequency_hz, dtype=float)
     return force_amplitude_n / np.sqrt(1.0 + (f / cutoff_hz) ** 4)
+
+
+def position_variability(frequency_hz: np.ndarray, n_positions: int, sigma_db: float,
+                         rng: np.random.Generator) -> np.ndarray:
+    """Position-to-position variability of a hammer test along the track: a real track is not
+    perfectly periodic and no two accelerometer positions see the same local support, so each
+    transfer FRF deviates from the model by a random gain that varies smoothly with frequency.
+
+    Amplitude gains (n_positions, nf) > 0; row 0 (the point FRF) is 1. The level 10 log10 of
+    the power gain is a Gaussian process in log-frequency: independent standard normals at the
+    one-third-octave centres (and one knot beyond each end), interpolated linearly in log f and
+    renormalised to unit variance between knots, times sigma_db, plus the mean
+    -sigma^2 ln10 / 20 dB that makes E[power gain] = 1 at every frequency."""
+    f = np.asarray(frequency_hz, float)
+    centres, _, _ = third_octave_bands(f[0] / 1.2, f[-1] * 1.2)
+    knots = np.log(np.concatenate([[f[0] / 1.3], centres, [f[-1] * 1.3]]))
+    u = np.log(f)
+    k = np.clip(np.searchsorted(knots, u) - 1, 0, knots.size - 2)
+    w = (u - knots[k]) / (knots[k + 1] - knots[k])
+    spread = np.sqrt(w ** 2 + (1 - w) ** 2)          # std of the interpolated unit normals
+    z = rng.standard_normal((n_positions, knots.size))
+    level = ((1 - w) * z[:, k] + w * z[:, k + 1]) / spread
+    power_db = -sigma_db ** 2 * np.log(10.0) / 20.0 + sigma_db * level
+    power_db[0] = 0.0
+    return 10.0 ** (power_db / 20.0)
+
 
 
 def simulate_hammer_test(receptance: np.ndarray, frequency_hz: np.ndarray, *, n_averages: int = 5,
@@ -169,13 +201,21 @@ def analytic_measurement_set(*, site_id: str = "test-site", track_id: str = "tra
 def synthesize_hammer_test(model, frequency_hz: np.ndarray, *, site_id: str = "synthetic",
                            track_id: str = "track", n_averages: int = 5,
                            acceleration_noise: float = 2e-4, quantity: Quantity | str = Quantity.ACCELERANCE,
+                           variability_db: float = 0.0,
                            rng: np.random.Generator | int | None = None) -> MeasurementSet:
     """An EN 15461 hammer test on a track model (any ``TrackModel``): excitation at mid-span, the
-    point FRF and the transfer FRFs at the EN 15461 positions, with the noise and coherence of
-    :func:`simulate_hammer_test`."""
+    point FRF and the transfer FRFs at the EN 15461 positions, with the position-to-position
+    variability of :func:`position_variability` (``variability_db`` per position; 0: none) and
+    the noise and coherence of :func:`simulate_hammer_test`."""
+    if not (np.isfinite(variability_db) and variability_db >= 0):
+        raise ValueError(f"variability_db must be >= 0 (got {variability_db!r})")
+    rng = np.random.default_rng(rng)
     f = np.asarray(frequency_hz, dtype=float)
     response = model.evaluate(f)
-    measured, coherence = simulate_hammer_test(response.transfer_receptance, f, n_averages=n_averages,
+    exact = response.transfer_receptance
+    if variability_db > 0:
+        exact = exact * position_variability(f, exact.shape[0], variability_db, rng)
+    measured, coherence = simulate_hammer_test(exact, f, n_averages=n_averages,
                                                acceleration_noise=acceleration_noise, rng=rng)
     xm = model.mid_span_x()
     offset = xm - model.above_sleeper_x()
