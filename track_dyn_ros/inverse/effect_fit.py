@@ -3,9 +3,12 @@
 The measured data are reduced once (:func:`inverse.data.prepare_measurement_set`: valid bands,
 decay levels, mobility lines and their random errors from coherence and averages); each model
 configuration gets a :class:`~inverse.forward.DirectionForward` whose model spec applies the
-configuration's effects. The residuals are whitened by a *fixed* noise model, the random error
-of the measurement plus a small floor, so that fits of different configurations are compared on
-the same scale (the information criterion of the workflow needs that).
+configuration's effects. The residuals are whitened by a *fixed* noise model - the random error
+of the measurement (coherence and averages), the decay-rate error of the position-to-position
+scatter estimated from the set itself (:func:`inverse.data.position_scatter_db`) and a small
+floor - so that fits of different configurations are compared on the same scale (the
+information criterion of the workflow needs that). An extra error estimated from a fit's
+residuals, as the estimation does, would be inflated by the very discrepancy being looked for.
 """
 from __future__ import annotations
 
