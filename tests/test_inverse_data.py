@@ -184,8 +184,7 @@ def test_decay_variance_from_position_scatter_matches_simulation():
                                       level_floor_db=None).relative_levels_db[1:]
                            - reference.relative_levels_db[1:] for v in scattered])
     used = np.full(reference.band_centres_hz.size, distances.size)
-    predicted = _scatter_variance(f, exact, distances, reference.band_lower_hz, reference.band_upper_hz, used,
-                                  band_scatter)
+    predicted = _scatter_variance(reference.relative_levels_db, distances, used, band_scatter)
     ratio = np.var(levels, axis=0) / predicted
     assert np.all((ratio > 0.6) & (ratio < 1.6)), ratio
     assert 0.8 < np.median(ratio) < 1.25, ratio

@@ -271,14 +271,14 @@ def position_scatter_db(levels_db: np.ndarray, distances_m: np.ndarray, used: np
     return float(np.median(np.abs(z)) / 0.6745), int(z.size)
 
 
-def _scatter_variance(f: np.ndarray, values: np.ndarray, distances: np.ndarray, lower: np.ndarray,
-                      upper: np.ndarray, used: np.ndarray, scatter_db: float) -> np.ndarray:
+def _scatter_variance(levels_db: np.ndarray, distances: np.ndarray, used: np.ndarray,
+                      scatter_db: float) -> np.ndarray:
     """Variance (nb,) of 10 log10 decay from independent log-normal scatter of the band energies
-    of the transfer positions (scatter_db: standard deviation of their levels): with
+    of the transfer positions (scatter_db: standard deviation of their levels). levels_db
+    (n_pos, nb): band levels relative to the point FRF (``DecayRate.relative_levels_db``); with
     S_b = sum_n dx_nb E_nb / E_0b, var(S_b) = (exp(s^2) - 1) sum_{n >= 1} (dx_nb E_nb / E_0b)^2,
     s = scatter_db ln10 / 10, and var(10 log10 D_b) = (10 / ln 10)^2 var(S_b) / S_b^2."""
-    energy = band_energy_average(f, np.abs(values) ** 2, lower, upper)          # (n_pos, nb)
-    term = position_weights(distances, used - 1) * energy / energy[0]
+    term = position_weights(distances, used - 1) * 10.0 ** (np.asarray(levels_db) / 10.0)
     s = np.sum(term, axis=0)
     relative = np.expm1((scatter_db * np.log(10.0) / 10.0) ** 2)
     return _DB_PER_NEPER_POWER ** 2 * relative * np.sum(term[1:] ** 2, axis=0) / s ** 2
@@ -344,8 +344,8 @@ def prepare_measurement_set(mset: MeasurementSet, *, label: str = "", points_per
             scatter, _ = position_scatter_db(measured.relative_levels_db, distances[order],
                                              measured.positions_used, float(mset.sleeper_spacing_m))
             if scatter > 0 and valid.any():
-                cov = cov + np.diag(_scatter_variance(f, values[order], distances[order], band_l, band_u, used,
-                                                      scatter))
+                cov = cov + np.diag(_scatter_variance(measured.relative_levels_db[:, valid], distances[order],
+                                                      used, scatter))
     # point mobility
     mobility = mset.point.as_quantity(Quantity.MOBILITY).values[idx]
     mask = np.abs(mobility) > 0

@@ -14,6 +14,7 @@ from typing import Sequence
 import numpy as np
 
 from track_dyn_ros.inverse.effects import EFFECTS, ModelConfig, build_track_model
+from track_dyn_ros.inverse.parameters import default_free_parameters
 from track_dyn_ros.model.measurement import MeasurementSet
 from track_dyn_ros.model.parameters import TrackParameters, load_preset
 
@@ -118,7 +119,6 @@ def known_base(scenario: Scenario, preset: str = "track_a") -> TrackParameters:
     the other direction, which a test in one direction does not determine, at their true values
     (known from a test in that direction). A lateral model still depends on them (the vertical
     pad stiffness resists roll through a distributed pad)."""
-    from track_dyn_ros.inverse.parameters import default_free_parameters
     free = set(default_free_parameters([scenario.direction]))
     return load_preset(preset).replace(**{k: getattr(scenario.params, k) for k in TRACK_RANGES if k not in free})
 

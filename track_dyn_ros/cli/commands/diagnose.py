@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+from track_dyn_ros.cli.commands import add_bag_argument
 from track_dyn_ros.io import bag, convert
 
 
@@ -19,7 +20,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "measurement noise, refit with each catalogued effect, and name the one that "
                     "explains the misfit (Bayesian information criterion); repeat until the residuals "
                     "are consistent with noise.")
-    parser.add_argument("bag", type=Path, help="input bag: a .mcap file or a rosbag2 bag directory")
+    add_bag_argument(parser)
     parser.add_argument("--out", type=Path, default=Path("out/diagnose"), help="output directory")
     parser.add_argument("--track-preset", default="track_a", help="fixed track properties and start values")
     parser.add_argument("--direction", choices=("vertical", "lateral", "both"), default="both",

@@ -20,6 +20,7 @@ import warnings
 from pathlib import Path
 from typing import Any, TextIO
 
+from track_dyn_ros.cli.commands import add_bag_argument, add_topic_filter
 from track_dyn_ros.inverse.estimate import TrackEstimate
 from track_dyn_ros.inverse.node_estimator import fit_configuration
 from track_dyn_ros.inverse.fit import FitError, FitProgress, fit_track
@@ -35,13 +36,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "rosbag2 directory): rail-pad and ballast stiffness and damping with standard errors, "
                     "95%% intervals, identifiability flags and residuals per band. Exit status 0 if the fit "
                     "converged, 1 if not or if there are no usable data, 2 if the bag or an option is bad.")
-    parser.add_argument("bag", type=Path, help="input bag: a .mcap file or a rosbag2 bag directory")
+    add_bag_argument(parser)
     parser.add_argument("--direction", choices=("vertical", "lateral", "both"), default="both",
                         help="which measurement sets to fit (default both: all in the bag)")
     parser.add_argument("--out", type=Path, default=None,
                         help="directory for fit_estimate.json and fit.png")
-    parser.add_argument("--topic", default=None,
-                        help="only this topic (default: every topic of type track_dyn_msgs/msg/MeasurementSet)")
+    add_topic_filter(parser)
     track = parser.add_mutually_exclusive_group()
     track.add_argument("--preset", default="track_a",
                        help="parameter preset with the track's fixed properties and the start (default track_a)")

@@ -11,8 +11,8 @@ import argparse
 import sys
 import time
 import warnings
-from pathlib import Path
 
+from track_dyn_ros.cli.commands import add_bag_argument
 from track_dyn_ros.io import bag, convert
 
 
@@ -22,7 +22,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Publish the measurement sets of a bag (an .mcap file or a rosbag2 directory) on "
                     "their recorded topic, respecting the recorded timing (scaled by --rate) or as fast "
                     "as possible (--fast).")
-    parser.add_argument("bag", type=Path, help="input bag: a .mcap file or a rosbag2 bag directory")
+    add_bag_argument(parser)
     pace = parser.add_mutually_exclusive_group()
     pace.add_argument("--rate", type=float, default=1.0,
                       help="speed factor on the recorded timing (default 1: real time; 2 = twice as fast)")

@@ -11,6 +11,7 @@ import warnings
 from pathlib import Path
 from typing import Any, TextIO
 
+from track_dyn_ros.cli.commands import add_bag_argument, add_topic_filter
 from track_dyn_ros.io import bag, convert
 from track_dyn_ros.io.processor import (
     DiagnosticLevel,
@@ -28,11 +29,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "directory) exactly as the track_condition_monitor node does, print a summary, "
                     "and optionally write every input and output to a new bag. Exit status 0 if every "
                     "measurement set was accepted, 1 if any was rejected, 2 if the bag cannot be read.")
-    parser.add_argument("bag", type=Path, help="input bag: a .mcap file or a rosbag2 bag directory")
+    add_bag_argument(parser)
     parser.add_argument("--out", type=Path, default=None,
                         help="write inputs and outputs here (a .mcap file, or a bag directory otherwise)")
-    parser.add_argument("--topic", default=None,
-                        help="only this topic (default: every topic of type track_dyn_msgs/msg/MeasurementSet)")
+    add_topic_filter(parser)
     parser.add_argument("--track-preset", default="track_a", help="preset the fit starts from (default track_a)")
     parser.add_argument("--model-variant", default="flexible_sleeper", help="model variant to fit")
     parser.add_argument("--fit-options", default="{}", help="fit options as a JSON object")
