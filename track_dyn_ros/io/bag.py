@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import io
 import os
+import re
 import struct
 import threading
 import time
@@ -42,9 +43,13 @@ __all__ = [
     "BagFormatError",
     "TruncatedBagWarning",
     "BagWriter",
+    "FileInfo",
+    "TopicInfo",
+    "write_metadata_yaml",
     "BagMessage",
     "read_bag",
     "bag_files",
+    "split_files",
     "serializer_for",
     "deserializer_for",
 ]
@@ -167,22 +172,65 @@ def _now_ns() -> int:
     return time.time_ns()
 
 
+_COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+
+
+@dataclass
+class TopicInfo:
+    """A topic of a bag as metadata.yaml lists it: name, type, offered QoS (the YAML lines of
+    ``offered_qos_profiles``), type hash, message count."""
+
+    name: str
+    type: str
+    qos_yaml: list[str]
+    type_hash: str
+    count: int = 0
+
+
+@dataclass
+class FileInfo:
+    """One ``.mcap`` file of a bag directory as metadata.yaml lists it."""
+
+    path: str
+    start_ns: int | None = None
+    end_ns: int | None = None
+    message_count: int = 0
+
+    def add(self, log_time: int) -> None:
+        self.start_ns = log_time if self.start_ns is None else min(self.start_ns, log_time)
+        self.end_ns = log_time if self.end_ns is None else max(self.end_ns, log_time)
+        self.message_count += 1
+
+
 class BagWriter:
-    """Writes ROS 2 messages into a rosbag2-compatible MCAP bag.
+    """Writes ROS 2 messages into a rosbag2-compatible MCAP bag: chunked, with a message index
+    per chunk and chunk indexes in the summary (what indexed readers such as Foxglove's need).
 
     ``path`` ending in ``.mcap``: a single file. Otherwise: a bag directory holding
-    ``<name>_0.mcap`` and ``metadata.yaml`` (written at open and rewritten at close).
+    ``<name>_0.mcap`` (then ``<name>_1.mcap``, ... after splits) and ``metadata.yaml``, written
+    at open, rewritten whenever a split closes and at close.
 
-    ``flush_each_message``: write every message to the file at once (no chunking) and flush it to
-    the operating system, so that a killed process loses nothing already written (a log). Else
-    messages are collected in compressed chunks (``compression`` "zstd", "lz4" or "none").
+    Durability: :meth:`flush` closes the chunk in progress (with its message index) and hands
+    it to the operating system; a process killed afterwards loses nothing written before.
+    ``flush_each_message`` flushes after every message. Otherwise chunks close when they reach
+    ``chunk_size`` bytes and at close. ``compression``: per chunk, "zstd", "lz4" or "none".
 
-    Thread-safe: one lock around each write.
+    Log times: a message written without ``log_time_ns`` is stamped with the system clock
+    *inside* the write lock, never earlier than the message before it, so the file is in
+    log-time order whatever the threads do.
+
+    Splits (bag directories only), as rosbag2's ``max_bag_size`` / ``max_bag_duration``: when the
+    current file has reached ``max_bytes`` bytes or spans ``max_duration_s`` seconds of log time,
+    the next :meth:`flush` closes it (summary, indexes, metadata.yaml) and opens the next one.
+    Splits therefore fall between flushes, never inside a group of messages flushed together.
+
+    ``overwrite``: False refuses an existing file (FileExistsError). Thread-safe.
     """
 
     def __init__(self, path: str | os.PathLike[str], *, flush_each_message: bool = False,
                  compression: str = "zstd", chunk_size: int = 1024 * 1024,
-                 overwrite: bool = True) -> None:
+                 overwrite: bool = True, max_bytes: int | None = None,
+                 max_duration_s: float | None = None) -> None:
         path = Path(path)
         if path.suffix == ".mcap":
             self.directory: Path | None = None
@@ -192,27 +240,51 @@ class BagWriter:
             self.mcap_path = path / f"{path.name}_0.mcap"
         if self.mcap_path.exists() and not overwrite:
             raise FileExistsError(f"{self.mcap_path} exists")
+        if compression not in _COMPRESSION:
+            raise ValueError(f"compression must be zstd, lz4 or none (got {compression!r})")
+        for name, limit in (("max_bytes", max_bytes), ("max_duration_s", max_duration_s)):
+            if limit is not None and not limit > 0:
+                raise ValueError(f"{name} must be > 0 or None (got {limit!r})")
+        if self.directory is None and (max_bytes or max_duration_s):
+            raise ValueError("splitting (max_bytes, max_duration_s) needs a bag directory, not a .mcap path")
         self.mcap_path.parent.mkdir(parents=True, exist_ok=True)
         self.flush_each_message = flush_each_message
-        compression_type = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
-                            "none": CompressionType.NONE}.get(compression)
-        if compression_type is None:
-            raise ValueError(f"compression must be zstd, lz4 or none (got {compression!r})")
-        self._stream: BinaryIO = open(self.mcap_path, "wb")
-        self._writer = Writer(self._stream, chunk_size=chunk_size, compression=compression_type,
-                              use_chunking=not flush_each_message)
-        self._writer.start(profile="ros2", library=f"track_dyn_ros {__version__}")
-        self._lock = threading.Lock()
-        self._schema_ids: dict[str, int] = {}
-        self._channels: dict[tuple[str, str], int] = {}
-        self._topics: dict[int, dict[str, Any]] = {}
-        self._sequence: dict[int, int] = {}
-        self._start_ns: int | None = None
-        self._end_ns: int | None = None
+        self.compression = compression
+        self.chunk_size = chunk_size
+        self.max_bytes = max_bytes
+        self.max_duration_ns = None if max_duration_s is None else int(max_duration_s * 1e9)
+        self._lock = threading.RLock()
+        self._topics: dict[tuple[str, str], TopicInfo] = {}
+        self._sequence: dict[tuple[str, str], int] = {}
+        self._files: list[FileInfo] = []
+        self._last_log_time = 0
         self.message_count = 0
         self.closed = False
-        self._stream.flush()
+        self._open_file(self.mcap_path)
         self._write_metadata_yaml()
+
+    @property
+    def files(self) -> list[Path]:
+        """The .mcap files written so far (the last one is open until close)."""
+        base = self.mcap_path.parent
+        return [base / f.path for f in self._files]
+
+    def _open_file(self, mcap_path: Path) -> None:
+        self._stream: BinaryIO = open(mcap_path, "wb")
+        self._writer = Writer(self._stream, chunk_size=self.chunk_size,
+                              compression=_COMPRESSION[self.compression], use_chunking=True)
+        self._writer.start(profile="ros2", library=f"track_dyn_ros {__version__}")
+        self._stream.flush()
+        self._schema_ids: dict[str, int] = {}
+        self._channels: dict[tuple[str, str], int] = {}
+        self._files.append(FileInfo(mcap_path.name))
+        self.mcap_path = mcap_path
+
+    def _close_file(self) -> None:
+        self._writer.finish()
+        self._stream.flush()
+        os.fsync(self._stream.fileno())
+        self._stream.close()
 
     # -- writing ------------------------------------------------------------------------------
 
@@ -227,17 +299,17 @@ class BagWriter:
                 name=type_name, encoding="ros2msg",
                 data=schemas.message_definition(type_name).encode("utf-8"))
             self._schema_ids[type_name] = schema_id
-        qos_yaml = qos_profiles_yaml([qos])
-        type_hash = schemas.type_hash(type_name) or ""
-        metadata = {"offered_qos_profiles": qos_yaml}
-        if type_hash:
-            metadata["topic_type_hash"] = type_hash
+        info = self._topics.get(key)
+        if info is None:
+            info = TopicInfo(topic, type_name, qos.as_yaml_lines(), schemas.type_hash(type_name) or "")
+            self._topics[key] = info
+            self._sequence[key] = 0
+        metadata = {"offered_qos_profiles": "\n".join(info.qos_yaml)}
+        if info.type_hash:
+            metadata["topic_type_hash"] = info.type_hash
         channel_id = self._writer.register_channel(topic=topic, message_encoding="cdr",
                                                    schema_id=schema_id, metadata=metadata)
         self._channels[key] = channel_id
-        self._topics[channel_id] = {"name": topic, "type": type_name, "qos": qos,
-                                    "type_hash": type_hash, "count": 0}
-        self._sequence[channel_id] = 0
         return channel_id
 
     def write(self, topic: str, type_name: str, message: Mapping[str, Any] | Any, *,
@@ -253,33 +325,56 @@ class BagWriter:
 
     def write_serialized(self, topic: str, type_name: str, data: bytes, *,
                          log_time_ns: int | None = None, publish_time_ns: int | None = None,
-                         qos: QosProfile = RELIABLE) -> None:
-        """Write already CDR-serialized ``data`` of ``type_name`` on ``topic``. Times are ns
-        since the epoch; ``log_time_ns`` defaults to now, ``publish_time_ns`` to the log time."""
+                         qos: QosProfile = RELIABLE) -> int:
+        """Write already CDR-serialized ``data`` of ``type_name`` on ``topic``; returns the log
+        time used. Times are ns since the epoch; ``log_time_ns`` defaults to now (taken under
+        the lock, monotonic), ``publish_time_ns`` to the log time."""
         name = schemas.normalise_type_name(type_name)
-        log_time = _now_ns() if log_time_ns is None else int(log_time_ns)
-        publish_time = log_time if publish_time_ns is None else int(publish_time_ns)
         with self._lock:
             if self.closed:
                 raise ValueError(f"bag {self.mcap_path} is closed")
+            if log_time_ns is None:
+                log_time = max(_now_ns(), self._last_log_time)
+            else:
+                log_time = int(log_time_ns)
+            self._last_log_time = max(self._last_log_time, log_time)
+            publish_time = log_time if publish_time_ns is None else int(publish_time_ns)
             channel_id = self._channel(topic, name, qos)
+            key = (topic, name)
             self._writer.add_message(channel_id=channel_id, log_time=log_time, data=bytes(data),
-                                     publish_time=publish_time, sequence=self._sequence[channel_id])
-            self._sequence[channel_id] += 1
-            self._topics[channel_id]["count"] += 1
+                                     publish_time=publish_time, sequence=self._sequence[key])
+            self._sequence[key] += 1
+            self._topics[key].count += 1
+            self._files[-1].add(log_time)
             self.message_count += 1
-            self._start_ns = log_time if self._start_ns is None else min(self._start_ns, log_time)
-            self._end_ns = log_time if self._end_ns is None else max(self._end_ns, log_time)
             if self.flush_each_message:
-                self._stream.flush()
+                self.flush()
+            return log_time
+
+    def flush(self) -> None:
+        """Close the chunk in progress (with its message index) and hand everything written so
+        far to the operating system; then split the bag if the current file is due."""
+        with self._lock:
+            if self.closed:
+                return
+            self._writer.flush()
+            current = self._files[-1]
+            due = current.message_count > 0 and (
+                (self.max_bytes is not None and self._stream.tell() >= self.max_bytes)
+                or (self.max_duration_ns is not None and current.start_ns is not None
+                    and current.end_ns - current.start_ns >= self.max_duration_ns))
+            if due:
+                self._close_file()
+                assert self.directory is not None
+                self._open_file(self.directory / f"{self.directory.name}_{len(self._files)}.mcap")
+                self._write_metadata_yaml()
 
     def close(self) -> None:
         """Write the MCAP summary and footer, close the file, write metadata.yaml."""
         with self._lock:
             if self.closed:
                 return
-            self._writer.finish()
-            self._stream.close()
+            self._close_file()
             self.closed = True
             self._write_metadata_yaml()
 
@@ -292,36 +387,43 @@ class BagWriter:
     # -- rosbag2 metadata.yaml ----------------------------------------------------------------
 
     def _write_metadata_yaml(self) -> None:
-        if self.directory is None:
-            return
-        start = self._start_ns or 0
-        duration = (self._end_ns - self._start_ns) if self._start_ns is not None else 0
-        lines = ["rosbag2_bagfile_information:", f"  version: {ROSBAG2_METADATA_VERSION}",
-                 "  storage_identifier: mcap", "  duration:", f"    nanoseconds: {duration}",
-                 "  starting_time:", f"    nanoseconds_since_epoch: {start}",
-                 f"  message_count: {self.message_count}"]
-        if self._topics:
-            lines.append("  topics_with_message_count:")
-        else:
-            lines.append("  topics_with_message_count: []")
-        for topic in self._topics.values():
-            lines += ["    - topic_metadata:", f"        name: {_yaml_str(topic['name'])}",
-                      f"        type: {topic['type']}", "        serialization_format: cdr",
-                      "        offered_qos_profiles:"]
-            lines += ["          " + line for line in topic["qos"].as_yaml_lines()]
-            lines += [f"        type_description_hash: {_yaml_str(topic['type_hash'])}",
-                      f"      message_count: {topic['count']}"]
-        lines += ["  compression_format: \"\"", "  compression_mode: \"\"",
-                  "  relative_file_paths:", f"    - {self.mcap_path.name}",
-                  "  files:", f"    - path: {self.mcap_path.name}",
-                  "      starting_time:", f"        nanoseconds_since_epoch: {start}",
-                  "      duration:", f"        nanoseconds: {duration}",
-                  f"      message_count: {self.message_count}",
-                  "  custom_data: ~", "  ros_distro: jazzy", ""]
-        target = self.directory / "metadata.yaml"
-        temporary = target.with_suffix(".yaml.tmp")
-        temporary.write_text("\n".join(lines), encoding="utf-8")
-        os.replace(temporary, target)
+        if self.directory is not None:
+            write_metadata_yaml(self.directory, self._files, list(self._topics.values()))
+
+
+def write_metadata_yaml(directory: Path, files: list[FileInfo], topics: list[TopicInfo]) -> None:
+    """Write ``directory/metadata.yaml`` (rosbag2 version 9) atomically."""
+    starts = [f.start_ns for f in files if f.start_ns is not None]
+    ends = [f.end_ns for f in files if f.end_ns is not None]
+    start = min(starts) if starts else 0
+    duration = (max(ends) - start) if starts else 0
+    total = sum(f.message_count for f in files)
+    lines = ["rosbag2_bagfile_information:", f"  version: {ROSBAG2_METADATA_VERSION}",
+             "  storage_identifier: mcap", "  duration:", f"    nanoseconds: {duration}",
+             "  starting_time:", f"    nanoseconds_since_epoch: {start}",
+             f"  message_count: {total}"]
+    lines.append("  topics_with_message_count:" if topics else "  topics_with_message_count: []")
+    for topic in topics:
+        lines += ["    - topic_metadata:", f"        name: {_yaml_str(topic.name)}",
+                  f"        type: {topic.type}", "        serialization_format: cdr",
+                  "        offered_qos_profiles:"]
+        lines += ["          " + line for line in topic.qos_yaml]
+        lines += [f"        type_description_hash: {_yaml_str(topic.type_hash)}",
+                  f"      message_count: {topic.count}"]
+    lines += ["  compression_format: \"\"", "  compression_mode: \"\"", "  relative_file_paths:"]
+    lines += [f"    - {f.path}" for f in files]
+    lines.append("  files:")
+    for f in files:
+        f_start = f.start_ns or 0
+        f_duration = (f.end_ns - f.start_ns) if f.start_ns is not None else 0
+        lines += [f"    - path: {f.path}", "      starting_time:",
+                  f"        nanoseconds_since_epoch: {f_start}", "      duration:",
+                  f"        nanoseconds: {f_duration}", f"      message_count: {f.message_count}"]
+    lines += ["  custom_data: ~", "  ros_distro: jazzy", ""]
+    target = directory / "metadata.yaml"
+    temporary = target.with_suffix(".yaml.tmp")
+    temporary.write_text("\n".join(lines), encoding="utf-8")
+    os.replace(temporary, target)
 
 
 def _yaml_str(value: str) -> str:
@@ -381,10 +483,18 @@ def bag_files(path: str | os.PathLike[str]) -> list[Path]:
         names = _relative_file_paths(metadata.read_text(encoding="utf-8"))
     files = [path / n for n in names if (path / n).is_file()]
     if not files:
-        files = sorted(path.glob("*.mcap"))
+        files = split_files(path)
     if not files:
         raise BagFormatError(f"bag directory {path} holds no .mcap file")
     return files
+
+
+def split_files(directory: Path) -> list[Path]:
+    """The .mcap files of a bag directory in split order (``name_0``, ``name_1``, ... ``name_10``)."""
+    def key(p: Path) -> tuple[int, str]:
+        match = re.search(r"_(\d+)\.mcap$", p.name)
+        return (int(match.group(1)) if match else -1, p.name)
+    return sorted(directory.glob("*.mcap"), key=key)
 
 
 def _relative_file_paths(text: str) -> list[str]:
