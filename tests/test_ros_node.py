@@ -264,7 +264,9 @@ def test_log_holds_everything_after_sigkill_and_replay_gives_the_same_results(ru
     # an estimate and two statuses), then kill without warning.
     rejected = running["rejected"]
     accepted = len(running["published"]) - rejected
-    peer.spin_until(lambda: len(peer.estimates) == accepted and len(peer.diagnostics) == 2 * accepted + rejected,
+    # (The node's periodic summary statuses, stage "monitor", are left out of the comparison: one
+    # may be logged just before the kill and not yet received.)
+    peer.spin_until(lambda: len(peer.estimates) == accepted and len(_set_statuses(peer)) == 2 * accepted + rejected,
                     what="all outputs")
     os.kill(process.pid, signal.SIGKILL)
     process.wait(timeout=10)
@@ -279,8 +281,9 @@ def test_log_holds_everything_after_sigkill_and_replay_gives_the_same_results(ru
     logged_decay = [convert.ns_from_stamp(r.message.header.stamp) for r in by_topic["/decay_rate"]]
     assert logged_decay == [convert.ns_from_stamp(d.header.stamp) for d in peer.decay]
     assert len(by_topic["/track_estimate"]) == len(peer.estimates)
-    received_statuses = [(s.name, s.message) for a in peer.diagnostics for s in a.status]
-    logged_statuses = [(s.name, s.message) for r in by_topic["/diagnostics"] for s in r.message.status]
+    received_statuses = _set_statuses(peer)
+    logged_statuses = [(s.name, s.message) for r in by_topic["/diagnostics"] for s in r.message.status
+                       if not s.name.endswith(": monitor")]
     assert logged_statuses == received_statuses
     # Replay's processing of the logged inputs gives byte-identical decay rates and estimates.
     processor = MeasurementProcessor()
@@ -289,6 +292,11 @@ def test_log_holds_everything_after_sigkill_and_replay_gives_the_same_results(ru
         [r.data for r in by_topic["/decay_rate"]]
     assert [bag.serializer_for(o.type_name)(o.message) for o in replayed if o.topic == "track_estimate"] == \
         [r.data for r in by_topic["/track_estimate"]]
+
+
+def _set_statuses(peer: Peer) -> list[tuple[str, str]]:
+    """(name, message) of the per-set statuses received (not the periodic summary)."""
+    return [(s.name, s.message) for a in peer.diagnostics for s in a.status if not s.name.endswith(": monitor")]
 
 
 def test_sigterm_shuts_down_cleanly(tmp_path):
@@ -307,4 +315,8 @@ def test_sigterm_shuts_down_cleanly(tmp_path):
     assert "Traceback" not in out_file.read_text()
     with warnings.catch_warnings():
         warnings.simplefilter("error")          # closed properly: no TruncatedBagWarning
-        assert list(bag.read_bag(log_dir)) == []
+        records = list(bag.read_bag(log_dir))
+    # No set was sent: the log holds only the node's summary statuses (the last one at shutdown).
+    assert records and all(s.name == "/track_condition_monitor: monitor"
+                           for r in records for s in r.message.status)
+    assert "0 received, 0 processed, 0 queued" in records[-1].message.status[0].message

@@ -20,6 +20,7 @@ Outputs are :class:`Output` records (topic, type, field mapping, stamp); seriali
 from __future__ import annotations
 
 import math
+import time
 import traceback
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -246,6 +247,16 @@ class MeasurementProcessor:
         identity = {"site_id": "", "track_id": "", "direction": "", "stamp_ns": 0, "frame_id": ""}
         return self._rejected(identity, MeasurementError("measurement_set", f"cannot decode the message: {reason}"))
 
+    def reject(self, identity: Mapping[str, Any], error: MeasurementError) -> ProcessResult:
+        """Stage-1 result rejecting a set for ``error`` found before decoding (e.g. a size limit)."""
+        return self._rejected(dict(identity), error)
+
+    def status(self, stage: str, level: int, message: str, values: Mapping[str, Any],
+               identity: Mapping[str, Any] | None = None) -> Output:
+        """A /diagnostics status of this processor's node (e.g. the node's periodic summary)."""
+        identity = identity or {"site_id": "", "track_id": "", "stamp_ns": 0, "frame_id": ""}
+        return self._diagnostics(identity, stage, level, message, values)
+
     def _rejected(self, identity: Mapping[str, Any], error: MeasurementError) -> ProcessResult:
         self.rejected += 1
         values = {"site_id": identity["site_id"], "track_id": identity["track_id"],
@@ -346,6 +357,8 @@ class MeasurementProcessor:
         status = {"level": int(level), "name": f"{self.settings.node_name}: {stage}", "message": message,
                   "hardware_id": hardware, "values": _key_values(values)}
         stamp = identity["stamp_ns"] if self.clock is None else int(self.clock())
+        if stamp <= 0:          # sim time before the first /clock, or a set without stamp: never 0
+            stamp = time.time_ns()
         msg = {"header": convert.header(stamp, identity["frame_id"]), "status": [status]}
         return Output(DIAGNOSTICS_TOPIC, convert.DIAGNOSTIC_ARRAY_TYPE, msg, identity["stamp_ns"])
 
