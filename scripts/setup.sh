@@ -66,6 +66,21 @@ else
   mark_done msgs "$msg_hash"
 fi
 
+# Test-only: Foxglove's TypeScript MCAP reader (@mcap/core, pinned in tests/js/package-lock.json),
+# with which the tests check that every log opens in Foxglove's indexed reader. Needs Node.js >= 18.
+js_hash="$(inputs_hash tests/js/package.json tests/js/package-lock.json)"
+if [ "${TRACK_DYN_SKIP_JS:-0}" = 1 ]; then
+  echo "[setup] test-only Node.js readers: skipped (TRACK_DYN_SKIP_JS=1)"
+elif is_done js "$js_hash" && [ -d tests/js/node_modules/@mcap/core ]; then
+  echo "[setup] test-only Node.js readers (tests/js): up to date"
+elif command -v npm >/dev/null; then
+  echo "[setup] installing the test-only Node.js readers (npm ci in tests/js)"
+  (cd tests/js && npm ci --no-audit --no-fund --loglevel=error)
+  mark_done js "$js_hash"
+else
+  echo "[setup] WARNING: npm not found: tests that open logs with Foxglove's reader will fail" >&2
+fi
+
 # The main job on a shipped sample bag: measured decay rates (and estimates once the estimation
 # exists), written to out/.
 sample_bag="bags/track_a_vertical"

@@ -124,6 +124,7 @@ class TrackConditionMonitor(Node):
         self._requests: queue.Queue[tuple | None] = queue.Queue(maxsize=values["estimation_queue_max"])
         self._last_request: EstimationRequest | None = None
         self._stopping = threading.Event()
+        self._processed = 0
         self._processing = threading.Thread(target=self._processing_worker, name="processing", daemon=True)
         self._estimation = threading.Thread(target=self._estimation_worker, name="estimation", daemon=True)
         self._processing.start()
@@ -268,6 +269,7 @@ class TrackConditionMonitor(Node):
             else:
                 result = self._processor.process(msg)
             self._report(result)
+            self._processed += 1
             if result.request is not None:
                 self._last_request = result.request
                 self._put_request(("estimate", result.request))
@@ -321,7 +323,9 @@ class TrackConditionMonitor(Node):
 
     def _publish_summary(self) -> None:
         stats = self._intake.stats()
-        values = {"received": stats.received, "processed": stats.taken, "accepted": self._processor.accepted,
+        processed = self._processed
+        values = {"received": stats.received, "processed": processed, "in_progress": stats.taken - processed,
+                  "accepted": self._processor.accepted,
                   "rejected": self._processor.rejected, "skipped": stats.skipped, "queued": stats.queued,
                   "queued_bytes": stats.queued_bytes, "max_queued": stats.max_queued,
                   "waits_for_room": stats.waits, "estimations_pending": self._requests.qsize(),
@@ -334,7 +338,7 @@ class TrackConditionMonitor(Node):
             problems.append(self._incompatible_qos[-1])
         level = DiagnosticLevel.ERROR if self._incompatible_qos else \
             DiagnosticLevel.WARN if stats.skipped else DiagnosticLevel.OK
-        message = f"{stats.received} received, {stats.taken} processed, {stats.queued} queued" + \
+        message = f"{stats.received} received, {processed} processed, {stats.queued} queued" + \
             (f"; {'; '.join(problems)}" if problems else "")
         self._publish(self._processor.status("monitor", level, message, values))
 

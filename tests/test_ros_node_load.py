@@ -1,0 +1,208 @@
+"""The node under load, over real DDS (Fast DDS on loopback), each node in its own process:
+
+- a burst of 250 sets with the README's start command (estimator none): none lost;
+- 20 sets with a stub estimator of about 1 s per set (tests/helpers/stub_estimator_node.py, a
+  test hook standing in for the fit's duration): none lost;
+- kill -9 at 20 seeded kill points under load, then `track-dyn bag reindex`: the log is a gapless
+  prefix of what was sent, everything the node published is in it, and both independent readers
+  (Foxglove's McapIndexedReader, `rosbags`) open the result.
+
+The test's publisher is reliable and keep-all (a best-effort or keep-last source can lose sets
+before they reach the node, which no node can observe: see docs/ros.md).
+"""
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import pytest
+import yaml
+
+from bag_readers import foxglove_total, mcap_files, rosbags_total
+from test_ros_node import BASE_STAMP, SERIALIZE, Peer, _domain_id, _measurement, _ros_env, _stop
+from track_dyn_ros.io import bag, convert
+
+ROOT = Path(__file__).resolve().parents[1]
+TIMEOUT_S = 120.0
+KILL_SEED = 20261217
+N_KILL_POINTS = 20
+
+
+def _node(tmp: Path, name: str, domain: int, *params: str, script: list[str] | None = None,
+          env: dict | None = None) -> tuple[subprocess.Popen, Path, Path]:
+    log_dir = tmp / f"{name}_log"
+    out_file = tmp / f"{name}.out"
+    command = script or ["-m", "track_dyn_ros.node"]
+    args = [sys.executable, *command, "--ros-args", "-p", f"log_path:={log_dir}"]
+    for p in params:
+        args += ["-p", p]
+    environment = dict(_ros_env(domain), PYTHONPATH=str(ROOT), **(env or {}))
+    with open(out_file, "w") as out:
+        process = subprocess.Popen(args, stdout=out, stderr=subprocess.STDOUT, env=environment, cwd=ROOT)
+    return process, log_dir, out_file
+
+
+def _terminate(process: subprocess.Popen) -> int:
+    process.send_signal(signal.SIGTERM)
+    return process.wait(timeout=TIMEOUT_S)
+
+
+def _stamps(messages) -> list[int]:
+    return [convert.ns_from_stamp(m.header.stamp) for m in messages]
+
+
+def _assert_readers_agree(log: Path) -> dict[str, int]:
+    """Our reader, Foxglove's indexed reader and rosbags give the same messages per topic, and
+    metadata.yaml says so too."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                        # closed/indexed: no truncation warning
+        ours: dict[str, int] = {}
+        for record in bag.read_bag(log):
+            ours[record.topic] = ours.get(record.topic, 0) + 1
+    fox_total, fox = foxglove_total(log)
+    ros_total, ros, claimed = rosbags_total(log)
+    assert fox == ours == ros
+    assert claimed == fox_total == ros_total == sum(ours.values())
+    return ours
+
+
+def test_burst_of_250_with_the_readme_start_command_loses_nothing(tmp_path, monkeypatch):
+    domain = _domain_id(21)
+    # The README's start command (queue_depth:=100), decay rates only.
+    process, log_dir, out_file = _node(tmp_path, "burst", domain, "queue_depth:=100", "estimator:=none")
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    peer = Peer(domain)
+    stamps = [BASE_STAMP + 10_000 + i for i in range(250)]
+    try:
+        peer.wait_for_node()
+        _, template = _measurement(0, acceleration_noise=1e-4, rng=3)
+        for stamp in stamps:                   # back-to-back, no pacing
+            peer.publish(dict(template, header=convert.header(stamp)))
+        wanted = set(stamps)
+        peer.spin_until(lambda: sum(s in wanted for s in _stamps(peer.estimates)) == 250,
+                        timeout=TIMEOUT_S, what="250 estimates")
+        peer.spin_until(lambda: any("250 received, 250 processed, 0 queued" in s.message
+                                    for a in peer.diagnostics for s in a.status), timeout=TIMEOUT_S,
+                        what="the summary status")
+        assert [s for s in _stamps(peer.decay) if s in wanted] == stamps
+        assert [s for s in _stamps(peer.estimates) if s in wanted] == stamps
+        summary = [s for a in peer.diagnostics for s in a.status if s.name == "/track_condition_monitor: monitor"]
+        values = {kv.key: kv.value for kv in summary[-1].values}
+        assert values["skipped"] == "0" and values["rejected"] == "0" and values["accepted"] == "250"
+    finally:
+        peer.close()
+        code = _terminate(process)
+        _stop(process)
+    assert code == 0, out_file.read_text()
+    counts = _assert_readers_agree(log_dir)
+    assert counts["/measurement_set"] == counts["/decay_rate"] == counts["/track_estimate"] == 250
+
+
+def test_stub_estimator_of_one_second_per_set_loses_nothing(tmp_path, monkeypatch):
+    domain = _domain_id(22)
+    process, log_dir, out_file = _node(tmp_path, "stub", domain, "queue_depth:=100",
+                                       script=[str(ROOT / "tests" / "helpers" / "stub_estimator_node.py")],
+                                       env={"STUB_ESTIMATOR_SECONDS": "1.0"})
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    peer = Peer(domain)
+    stamps = [BASE_STAMP + 20_000 + i for i in range(20)]
+    try:
+        peer.wait_for_node()
+        _, template = _measurement(0, rng=4)
+        for stamp in stamps:
+            peer.publish(dict(template, header=convert.header(stamp)))
+        wanted = set(stamps)
+        peer.spin_until(lambda: sum(s in wanted for s in _stamps(peer.decay)) == 20, timeout=TIMEOUT_S,
+                        what="20 decay rates")
+        peer.spin_until(lambda: sum(s in wanted for s in _stamps(peer.estimates)) == 20, timeout=TIMEOUT_S,
+                        what="20 estimates")
+        assert [s for s in _stamps(peer.estimates) if s in wanted] == stamps
+        assert all(e.status == "no estimate available: test stub estimator (1 s, no fit)" for e in peer.estimates)
+    finally:
+        peer.close()
+        _terminate(process)
+        _stop(process)
+    counts = _assert_readers_agree(log_dir)
+    assert counts["/measurement_set"] == counts["/track_estimate"] == 20
+
+
+def _kill_point(tmp: Path, index: int, delay_s: float, n_sets: int) -> dict:
+    """Start a node (small splits), publish n_sets back to back, SIGKILL it delay_s after the first
+    publish; reindex; check the log against what was sent and received."""
+    domain = _domain_id(30 + index)
+    process, log_dir, out_file = _node(tmp, f"kill{index}", domain, "estimator:=none",
+                                       "log_max_bytes:=400000")
+    peer = Peer(domain)
+    _, template = _measurement(0, acceleration_noise=1e-4, rng=index,
+                               frequency_hz=__import__("numpy").geomspace(40.0, 8000.0, 120))
+    sent: list[bytes] = []
+    try:
+        peer.wait_for_node()
+        start = time.monotonic()
+        killed_at = None
+        for i in range(n_sets):
+            data = SERIALIZE(dict(template, header=convert.header(BASE_STAMP + 100_000 * (index + 1) + i)))
+            peer.publisher.publish(data)
+            sent.append(data)
+            peer.executor.spin_once(timeout_sec=0)
+            if time.monotonic() - start >= delay_s:
+                break
+        while time.monotonic() - start < delay_s:
+            peer.executor.spin_once(timeout_sec=0.01)
+        os.kill(process.pid, signal.SIGKILL)
+        killed_at = time.monotonic() - start
+        process.wait(timeout=30)
+        received_decay = _stamps(peer.decay)
+    finally:
+        peer.close()
+        _stop(process)
+    files_before = [p.name for p in mcap_files(log_dir)]
+    reindex = subprocess.run([sys.executable, "-m", "track_dyn_ros", "bag", "reindex", str(log_dir)],
+                             capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert reindex.returncode == 0, reindex.stderr + reindex.stdout
+    counts = _assert_readers_agree(log_dir)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        records = list(bag.read_bag(log_dir))
+    assert [r.log_time_ns for r in records] == sorted(r.log_time_ns for r in records)
+    inputs = [r.data for r in records if r.topic == "/measurement_set"]
+    # 1. What the node logged is a gapless prefix of what was sent, byte for byte.
+    assert inputs == sent[:len(inputs)]
+    # 2. Everything the node published before the kill (what the peer received) is in the log.
+    logged_decay = [convert.ns_from_stamp(r.message.header.stamp) for r in records if r.topic == "/decay_rate"]
+    assert received_decay == logged_decay[:len(received_decay)]
+    # 3. Processing is in order: the sets with a decay rate are the first ones logged, and each
+    #    processed set has its complete records (decay rate and status) - no partial set.
+    input_stamps = [convert.ns_from_stamp(bag.deserializer_for(convert.MEASUREMENT_SET_TYPE)(d).header.stamp)
+                    for d in inputs]
+    assert logged_decay == input_stamps[:len(logged_decay)]
+    measured = [int({kv.key: kv.value for kv in s.values}["stamp_ns"]) for r in records
+                if r.topic == "/diagnostics" for s in r.message.status if s.name.endswith(": measurement")]
+    assert measured == logged_decay
+    metadata = yaml.safe_load((log_dir / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert metadata["message_count"] == sum(counts.values())
+    return {"index": index, "delay_s": round(delay_s, 3), "killed_at_s": round(killed_at, 3), "sent": len(sent),
+            "logged_inputs": len(inputs), "processed": len(logged_decay), "received_by_peer": len(received_decay),
+            "files": files_before, "reindex": reindex.stdout.strip().splitlines()[-1]}
+
+
+def test_kill_9_under_load_at_20_seeded_points_then_reindex(tmp_path, monkeypatch):
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    rng = random.Random(KILL_SEED)
+    delays = [rng.uniform(0.05, 2.5) for _ in range(N_KILL_POINTS)]
+    results = []
+    for index, delay in enumerate(delays):
+        results.append(_kill_point(tmp_path, index, delay, n_sets=400))
+    record = tmp_path / "kill_points.json"
+    record.write_text(json.dumps({"seed": KILL_SEED, "points": results}, indent=1))
+    print(json.dumps(results))      # the kill points and what survived, in the test log (-s)
+    assert len(results) == N_KILL_POINTS
+    assert sum(r["logged_inputs"] for r in results) > 0
+    assert any(len(r["files"]) > 1 for r in results)       # kills landed after a split too
