@@ -12,21 +12,26 @@ before they reach the node, which no node can observe: see docs/ros.md).
 """
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import os
 import random
 import signal
+import struct
 import subprocess
 import sys
 import time
 import warnings
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
 from bag_readers import foxglove_total, mcap_files, rosbags_total
 from test_ros_node import BASE_STAMP, SERIALIZE, Peer, _domain_id, _measurement, _ros_env, _stop
+from track_dyn_ros import cli
 from track_dyn_ros.io import bag, convert
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -133,27 +138,32 @@ def test_stub_estimator_of_one_second_per_set_loses_nothing(tmp_path, monkeypatc
     assert counts["/measurement_set"] == counts["/track_estimate"] == 20
 
 
-def _kill_point(tmp: Path, index: int, delay_s: float, n_sets: int) -> dict:
-    """Start a node (small splits), publish n_sets back to back, SIGKILL it delay_s after the first
-    publish; reindex; check the log against what was sent and received."""
+def _start_kill_node(tmp: Path, index: int) -> tuple[subprocess.Popen, Path, Path, int]:
     domain = _domain_id(30 + index)
-    process, log_dir, out_file = _node(tmp, f"kill{index}", domain, "estimator:=none",
-                                       "log_max_bytes:=400000")
+    process, log_dir, out_file = _node(tmp, f"kill{index}", domain, "estimator:=none", "log_max_bytes:=400000")
+    return process, log_dir, out_file, domain
+
+
+def _kill_point(started: tuple, index: int, delay_s: float, n_sets: int) -> dict:
+    """Publish n_sets back to back to a started node (small splits), SIGKILL it delay_s after the
+    first publish; reindex; check the log against what was sent and received."""
+    process, log_dir, out_file, domain = started
+    _, template = _measurement(0, acceleration_noise=1e-4, rng=index, frequency_hz=np.geomspace(40.0, 8000.0, 120))
+    first = SERIALIZE(dict(template, header=convert.header(BASE_STAMP + 100_000 * (index + 1))))
+    # The same set with increasing stamps, serialized beforehand (the stamp is bytes 4-12).
+    batch = [first[:4] + struct.pack("<iI", *divmod(BASE_STAMP + 100_000 * (index + 1) + i, 10**9)) + first[12:]
+             for i in range(n_sets)]
     peer = Peer(domain)
-    _, template = _measurement(0, acceleration_noise=1e-4, rng=index,
-                               frequency_hz=__import__("numpy").geomspace(40.0, 8000.0, 120))
     sent: list[bytes] = []
     try:
         peer.wait_for_node()
         start = time.monotonic()
-        killed_at = None
-        for i in range(n_sets):
-            data = SERIALIZE(dict(template, header=convert.header(BASE_STAMP + 100_000 * (index + 1) + i)))
+        for data in batch:
+            if time.monotonic() - start >= delay_s:
+                break
             peer.publisher.publish(data)
             sent.append(data)
             peer.executor.spin_once(timeout_sec=0)
-            if time.monotonic() - start >= delay_s:
-                break
         while time.monotonic() - start < delay_s:
             peer.executor.spin_once(timeout_sec=0.01)
         os.kill(process.pid, signal.SIGKILL)
@@ -164,13 +174,18 @@ def _kill_point(tmp: Path, index: int, delay_s: float, n_sets: int) -> dict:
         peer.close()
         _stop(process)
     files_before = [p.name for p in mcap_files(log_dir)]
-    reindex = subprocess.run([sys.executable, "-m", "track_dyn_ros", "bag", "reindex", str(log_dir)],
-                             capture_output=True, text=True, timeout=300, cwd=ROOT)
-    assert reindex.returncode == 0, reindex.stderr + reindex.stdout
-    counts = _assert_readers_agree(log_dir)
+    stdout = io.StringIO()
+    with contextlib.redirect_stdout(stdout):
+        code = cli.main(["bag", "reindex", str(log_dir)])          # `track-dyn bag reindex PATH`
+    assert code == 0, stdout.getvalue()
     with warnings.catch_warnings():
-        warnings.simplefilter("error")
+        warnings.simplefilter("error")                 # reindexed: complete, no truncation warning
         records = list(bag.read_bag(log_dir))
+    counts: dict[str, int] = {}
+    for r in records:
+        counts[r.topic] = counts.get(r.topic, 0) + 1
+    ros_total, ros, claimed = rosbags_total(log_dir)
+    assert ros == counts and ros_total == claimed == len(records)
     assert [r.log_time_ns for r in records] == sorted(r.log_time_ns for r in records)
     inputs = [r.data for r in records if r.topic == "/measurement_set"]
     # 1. What the node logged is a gapless prefix of what was sent, byte for byte.
@@ -179,7 +194,7 @@ def _kill_point(tmp: Path, index: int, delay_s: float, n_sets: int) -> dict:
     logged_decay = [convert.ns_from_stamp(r.message.header.stamp) for r in records if r.topic == "/decay_rate"]
     assert received_decay == logged_decay[:len(received_decay)]
     # 3. Processing is in order: the sets with a decay rate are the first ones logged, and each
-    #    processed set has its complete records (decay rate and status) - no partial set.
+    #    processed set has its complete records (decay rate and status): no set half-written.
     input_stamps = [convert.ns_from_stamp(bag.deserializer_for(convert.MEASUREMENT_SET_TYPE)(d).header.stamp)
                     for d in inputs]
     assert logged_decay == input_stamps[:len(logged_decay)]
@@ -187,10 +202,12 @@ def _kill_point(tmp: Path, index: int, delay_s: float, n_sets: int) -> dict:
                 if r.topic == "/diagnostics" for s in r.message.status if s.name.endswith(": measurement")]
     assert measured == logged_decay
     metadata = yaml.safe_load((log_dir / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    assert metadata["message_count"] == sum(counts.values())
+    assert metadata["message_count"] == len(records)
+    assert metadata["relative_file_paths"] == [p.name for p in mcap_files(log_dir)]
     return {"index": index, "delay_s": round(delay_s, 3), "killed_at_s": round(killed_at, 3), "sent": len(sent),
             "logged_inputs": len(inputs), "processed": len(logged_decay), "received_by_peer": len(received_decay),
-            "files": files_before, "reindex": reindex.stdout.strip().splitlines()[-1]}
+            "files": files_before, "counts": counts, "log": str(log_dir),
+            "reindex": stdout.getvalue().strip().splitlines()[-1]}
 
 
 def test_kill_9_under_load_at_20_seeded_points_then_reindex(tmp_path, monkeypatch):
@@ -198,11 +215,18 @@ def test_kill_9_under_load_at_20_seeded_points_then_reindex(tmp_path, monkeypatc
     rng = random.Random(KILL_SEED)
     delays = [rng.uniform(0.05, 2.5) for _ in range(N_KILL_POINTS)]
     results = []
+    upcoming = _start_kill_node(tmp_path, 0)
     for index, delay in enumerate(delays):
-        results.append(_kill_point(tmp_path, index, delay, n_sets=400))
-    record = tmp_path / "kill_points.json"
-    record.write_text(json.dumps({"seed": KILL_SEED, "points": results}, indent=1))
-    print(json.dumps(results))      # the kill points and what survived, in the test log (-s)
-    assert len(results) == N_KILL_POINTS
+        current = upcoming
+        if index + 1 < N_KILL_POINTS:       # the next node starts up while this one is under test
+            upcoming = _start_kill_node(tmp_path, index + 1)
+        results.append(_kill_point(current, index, delay, n_sets=400))
+    (tmp_path / "kill_points.json").write_text(json.dumps({"seed": KILL_SEED, "points": results}, indent=1))
+    print(json.dumps([{k: v for k, v in r.items() if k not in ("counts", "log")} for r in results]))
+    # Foxglove's indexed reader opens every reindexed file and finds every message (one run for all).
+    for result in results:
+        fox_total, fox = foxglove_total(Path(result["log"]))
+        assert fox == result["counts"], result
     assert sum(r["logged_inputs"] for r in results) > 0
     assert any(len(r["files"]) > 1 for r in results)       # kills landed after a split too
+    assert any(r["logged_inputs"] > r["processed"] for r in results)   # and with a backlog (load)

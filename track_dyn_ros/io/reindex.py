@@ -69,14 +69,15 @@ def _recover(path: Path) -> FileReport:
         channel_ids: dict[int, int] = {}
         for record in scanner.records():
             if isinstance(record, Schema) and record.id not in schema_ids:
-                schema_ids[record.id] = writer.register_schema(record.name, record.encoding, record.data)
+                schema_ids[record.id] = writer.register_schema(name=record.name, encoding=record.encoding,
+                                                               data=record.data)
             elif isinstance(record, Channel) and record.id not in channel_ids:
                 channel_ids[record.id] = writer.register_channel(
-                    record.topic, record.message_encoding, dict(record.metadata),
-                    schema_ids.get(record.schema_id, 0))
+                    topic=record.topic, message_encoding=record.message_encoding,
+                    schema_id=schema_ids.get(record.schema_id, 0), metadata=dict(record.metadata))
             elif isinstance(record, Message) and record.channel_id in channel_ids:
-                writer.add_message(channel_ids[record.channel_id], record.log_time, record.data,
-                                   record.publish_time, record.sequence)
+                writer.add_message(channel_id=channel_ids[record.channel_id], log_time=record.log_time,
+                                   data=record.data, publish_time=record.publish_time, sequence=record.sequence)
                 count += 1
         writer.finish()
         target.flush()
