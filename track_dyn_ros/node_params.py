@@ -130,6 +130,10 @@ PARAMETERS: tuple[NodeParameter, ...] = (
 BY_NAME: Mapping[str, NodeParameter] = {p.name: p for p in PARAMETERS}
 
 
+def _number(x: float) -> str:
+    return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:g}"
+
+
 def check(name: str, value: Any) -> str | None:
     """Why ``value`` is not valid for parameter ``name`` (None if it is): type, range, validator."""
     spec = BY_NAME[name]
@@ -139,7 +143,7 @@ def check(name: str, value: Any) -> str | None:
     if not isinstance(value, expected) or isinstance(value, bool) != isinstance(spec.default, bool):
         return f"must be of type {expected.__name__} (got {type(value).__name__} {value!r})"
     if spec.range is not None and not spec.range[0] <= value <= spec.range[1]:
-        return f"must be in [{spec.range[0]:g}, {spec.range[1]:g}] (got {value!r})"
+        return f"must be in [{_number(spec.range[0])}, {_number(spec.range[1])}] (got {value!r})"
     if spec.validate is not None:
         return spec.validate(value)
     return None
@@ -150,7 +154,7 @@ def markdown_table() -> str:
     rows = ["| parameter | default | changes | meaning |", "|---|---|---|---|"]
     for p in PARAMETERS:
         default = json.dumps(p.default) if isinstance(p.default, str) else repr(p.default)
-        limits = f" Range [{p.range[0]:g}, {p.range[1]:g}]." if p.range else ""
+        limits = f" Range [{_number(p.range[0])}, {_number(p.range[1])}]." if p.range else ""
         rows.append(f"| `{p.name}` | `{default}` | {'restart' if p.read_only else 'live'} | "
                     f"{p.description}.{limits} |")
     return "\n".join(rows)
