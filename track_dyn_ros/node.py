@@ -244,7 +244,7 @@ class TrackConditionMonitor(Node):
         self._requests.put(("diagnose", self._last_request, msg.data or "requested"))
 
     def _on_incompatible_qos(self, topic: str, event: Any, peer: str) -> None:
-        policy = getattr(event.last_policy_kind, "name", str(event.last_policy_kind))
+        policy = getattr(event.last_policy_kind, "name", str(event.last_policy_kind)).removeprefix("RMW_QOS_POLICY_")
         text = (f"{self.resolve_topic_name(topic)}: a {peer} with incompatible QoS (policy {policy}, "
                 f"{event.total_count} so far): it gets or sends nothing. This node offers and requests "
                 f"reliable, volatile")

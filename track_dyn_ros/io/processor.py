@@ -45,6 +45,7 @@ __all__ = [
     "ProcessorSettings",
     "MeasurementProcessor",
     "NO_ESTIMATOR_REASON",
+    "fully_qualified",
     "default_estimator",
 ]
 
@@ -54,6 +55,17 @@ TRACK_ESTIMATE_TOPIC = "track_estimate"
 DISCREPANCY_REPORT_TOPIC = "discrepancy_report"
 DIAGNOSE_REQUEST_TOPIC = "diagnose_request"
 DIAGNOSTICS_TOPIC = "/diagnostics"
+
+
+
+def fully_qualified(topic: str, namespace: str = "/") -> str:
+    """A topic name as ROS resolves it in ``namespace``: ``decay_rate`` -> ``/decay_rate``
+    (what logs and bags record; relative names are for creating publishers, so that a node
+    namespace applies)."""
+    if topic.startswith("/"):
+        return topic
+    return namespace.rstrip("/") + "/" + topic
+
 
 NO_ESTIMATOR_REASON = "estimation switched off (estimator none)"
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import threading
 import time
 import warnings
 
@@ -33,12 +34,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="wait this long for a subscriber before publishing (default 10; 0 = do not wait)")
     parser.add_argument("--ack-timeout", type=float, default=30.0, metavar="SECONDS",
                         help="at the end, wait this long for subscribers to acknowledge everything (default 30)")
+    parser.add_argument("--clock", type=float, nargs="?", const=40.0, default=None, metavar="HZ",
+                        help="publish /clock (rosgraph_msgs/Clock) with the recorded log time, at HZ (default "
+                             "40, as ros2 bag play --clock) and at every message, for nodes run with "
+                             "use_sim_time:=true")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     if not args.fast and not args.rate > 0:
         print("track-dyn play: --rate must be > 0", file=sys.stderr)
+        return 2
+    if args.clock is not None and not args.clock > 0:
+        print("track-dyn play: --clock HZ must be > 0", file=sys.stderr)
         return 2
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", bag.TruncatedBagWarning)
@@ -62,6 +70,7 @@ def run(args: argparse.Namespace) -> int:
                      durability=DurabilityPolicy.VOLATILE)
     rclpy.init()
     node = rclpy.create_node("track_dyn_play")
+    clock = None
     try:
         publishers = {}
         for topic in dict.fromkeys(args.topic or r.topic for r in records):
@@ -76,14 +85,19 @@ def run(args: argparse.Namespace) -> int:
                           f"with the same ROS_DOMAIN_ID?)", file=sys.stderr)
                     return 1
                 time.sleep(0.05)
+        clock = _ClockPublisher(node, args.clock, records[0].log_time_ns) if args.clock else None
         start_wall = time.monotonic()
         start_log = records[0].log_time_ns
+        if clock is not None:
+            clock.start(start_wall, None if args.fast else args.rate)
         for record in records:
             if not args.fast:
                 due = start_wall + (record.log_time_ns - start_log) / 1e9 / args.rate
                 delay = due - time.monotonic()
                 if delay > 0:
                     time.sleep(delay)
+            if clock is not None:
+                clock.advance_to(record.log_time_ns)
             publishers[args.topic or record.topic].publish(record.data)
         published_s = time.monotonic() - start_wall
         acknowledged = all(p.wait_for_all_acked(Duration(seconds=args.ack_timeout))
@@ -96,5 +110,55 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         return 130
     finally:
+        if clock is not None:
+            clock.stop()
         node.destroy_node()
         rclpy.try_shutdown()
+
+
+class _ClockPublisher:
+    """Publishes /clock: the recorded log time of the playback position, at ``hz`` from a thread
+    (following the recorded pace at ``rate``, or holding the last message's time with --fast) and
+    at every message (:meth:`advance_to`). Never goes backwards."""
+
+    def __init__(self, node, hz: float, start_ns: int) -> None:
+        from rclpy.qos import QoSProfile
+        from rosgraph_msgs.msg import Clock
+        self._Clock = Clock
+        self._publisher = node.create_publisher(Clock, "/clock", QoSProfile(depth=1))
+        self._period = 1.0 / hz
+        self._now_ns = start_ns
+        self._start_ns = start_ns
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="clock", daemon=True)
+        self._start_wall = 0.0
+        self._rate: float | None = None
+
+    def start(self, start_wall: float, rate: float | None) -> None:
+        self._start_wall, self._rate = start_wall, rate
+        self._publish(self._start_ns)
+        self._thread.start()
+
+    def advance_to(self, time_ns: int) -> None:
+        self._publish(time_ns)
+
+    def _publish(self, time_ns: int) -> None:
+        with self._lock:
+            self._now_ns = max(self._now_ns, int(time_ns))
+            sec, nanosec = divmod(self._now_ns, 1_000_000_000)
+            message = self._Clock()
+            message.clock.sec, message.clock.nanosec = sec, nanosec
+            self._publisher.publish(message)
+
+    def _run(self) -> None:
+        while not self._stop.wait(self._period):
+            if self._rate is None:
+                self._publish(self._now_ns)
+            else:
+                self._publish(self._start_ns + int((time.monotonic() - self._start_wall) * self._rate * 1e9))
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=1.0)

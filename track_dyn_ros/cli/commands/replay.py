@@ -19,6 +19,7 @@ from track_dyn_ros.io.processor import (
     ProcessorSettings,
     ProcessResult,
     default_estimator,
+    fully_qualified,
 )
 
 
@@ -118,7 +119,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"track-dyn replay: invalid option: {error}", file=sys.stderr)
         return 2
     processor = MeasurementProcessor(settings, estimator=default_estimator(settings))
-    writer = bag.BagWriter(args.out) if args.out is not None else None
+    if args.out is not None and args.out.exists():
+        print(f"track-dyn replay: --out {args.out} already exists (never overwritten): give a new path",
+              file=sys.stderr)
+        return 2
+    writer = bag.BagWriter(args.out, overwrite=False) if args.out is not None else None
     count = rejected = 0
     try:
         with warnings.catch_warnings(record=True) as caught:
@@ -131,10 +136,10 @@ def run(args: argparse.Namespace) -> int:
                     result, outputs = processor.process_all(record.message)
                     rejected += result.error is not None
                     if writer is not None:
-                        writer.write_serialized(record.topic, record.type_name, record.data,
+                        writer.write_serialized(fully_qualified(record.topic), record.type_name, record.data,
                                                 log_time_ns=record.log_time_ns, publish_time_ns=record.publish_time_ns)
-                        for output in outputs:
-                            writer.write(output.topic, output.type_name, output.message,
+                        for output in outputs:     # fully qualified, as the node's log has them
+                            writer.write(fully_qualified(output.topic), output.type_name, output.message,
                                          log_time_ns=record.log_time_ns, publish_time_ns=output.stamp_ns)
                     estimate = next((dict(o.message) for o in outputs if o.type_name == convert.TRACK_ESTIMATE_TYPE),
                                     None)
