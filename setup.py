@@ -12,7 +12,11 @@ setup(
         (f"share/{package_name}", ["package.xml"]),
     ],
     python_requires=">=3.11",
-    install_requires=["numpy", "scipy", "matplotlib", "mcap", "mcap-ros2-support"],
+    # rclpy and the message packages (rcl_interfaces, std_msgs, diagnostic_msgs, rosgraph_msgs,
+    # track_dyn_msgs) come from ROS (package.xml; here: the ROS 2 wheels of requirements.txt).
+    install_requires=["numpy", "scipy", "matplotlib", "mcap", "mcap-ros2-support", "PyYAML", "zstandard",
+                      "lz4"],
+    extras_require={"test": ["pytest", "pytest-timeout", "rosbags"]},
     zip_safe=True,
     maintainer="track_dyn_ros developers",
     maintainer_email="track-dyn@example.org",
