@@ -22,12 +22,11 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-zstandard</exec_depend>
   <exec_depend>python3-lz4</exec_depend>
-  <!-- MCAP reading and writing: PyPI packages (rosdep keys of the pip kind) -->
-  <exec_depend>python3-mcap-pip</exec_depend>
-  <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
+  <!-- Also needed, from PyPI only (no rosdep key): mcap and mcap-ros2-support (reading and
+       writing bags); pinned in requirements.txt, listed in setup.py install_requires. -->
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>python3-rosbags-pip</test_depend>
+  <!-- tests also need rosbags (PyPI) -->
   <!-- and Node.js with npm for tests/js (Foxglove's @mcap/core reader), installed by scripts/setup.sh -->
   <test_depend>nodejs</test_depend>
 
