@@ -116,7 +116,7 @@ PARAMETERS: tuple[NodeParameter, ...] = (
     NodeParameter("log_path", "", "MCAP log: a bag directory (or a .mcap file) that must not exist yet; empty = "
                   "./track_condition_monitor_<date-time>", read_only=True),
     NodeParameter("log_max_bytes", 0, "split the log when a file reaches this many bytes (0 = never; as "
-                  "rosbag2's max_bag_size)", read_only=True, range=(0, 1 << 50)),
+                  "rosbag2's max_bag_size)", read_only=True, range=(0, 10**15)),
     NodeParameter("log_max_duration_s", 0.0, "split the log when a file spans this many seconds (0 = never; as "
                   "rosbag2's max_bag_duration)", read_only=True, range=(0.0, 1e9)),
     NodeParameter("log_compression", "zstd", "chunk compression of the log: zstd, lz4 or none", read_only=True,
