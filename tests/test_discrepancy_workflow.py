@@ -6,7 +6,8 @@ import sys
 import numpy as np
 import pytest
 
-from track_dyn_ros.inverse.discrepancy import BASELINE, FitSummary, diagnose
+from track_dyn_ros.inverse.discrepancy import BASELINE, diagnose
+from track_dyn_ros.inverse.discrepancy import CandidateFit as FitSummary
 from track_dyn_ros.inverse.effects import (EFFECTS, Effect, ExtraParameter, ModelConfig,
                                            build_track_model, register_effect)
 from track_dyn_ros.io import bag, convert

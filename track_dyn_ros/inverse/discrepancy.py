@@ -21,26 +21,31 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from track_dyn_ros.inverse.effects import EFFECTS, ModelConfig
+from track_dyn_ros.inverse.labels import ResidualLabel
+from track_dyn_ros.model.effects import EFFECTS
 from track_dyn_ros.model.measurement import MeasurementSet
 from track_dyn_ros.model.parameters import TrackParameters
+from track_dyn_ros.model.spec import ModelSpec
 
 #: The baseline of the workflow: the simplest model in the paper's family.
-BASELINE = ModelConfig(rail="beam", sleeper="mass", pad_config="one")
+BASELINE = ModelSpec.baseline()
 
 
 @dataclass(frozen=True)
-class FitSummary:
-    """What the workflow needs of one fit: the configuration, the fitted values (track and effect
-    parameters), the raw residuals (dB, model - measurement) with their noise standard deviation
-    and labels, and the number of fitted parameters."""
+class CandidateFit:
+    """What the workflow needs of one fit: the model specification, the fitted values (track and
+    effect parameters), the raw residuals (dB, model - measurement) with their noise standard
+    deviation and labels, and the number of fitted parameters."""
 
-    config: ModelConfig
+    config: ModelSpec
     values: dict[str, float]
     residual_db: np.ndarray
     noise_db: np.ndarray
-    labels: tuple[str, ...]          # "vertical/decay/500" or "vertical/mobility/512.3"
+    labels: tuple[ResidualLabel, ...]
     n_parameters: int
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "labels", tuple(ResidualLabel.parse(lab) for lab in self.labels))
 
     @property
     def chi2(self) -> float:
@@ -62,7 +67,7 @@ class FitSummary:
     def band_misfit_db(self, band_hz: tuple[float, float], directions: Sequence[str]) -> float:
         """RMS residual within an effect's band and directions (nan if none there)."""
         sel = [i for i, lab in enumerate(self.labels)
-               if lab.split("/")[0] in directions and band_hz[0] <= float(lab.split("/")[2]) <= band_hz[1]]
+               if lab.direction in directions and band_hz[0] <= lab.frequency_hz <= band_hz[1]]
         return float(np.sqrt(np.mean(self.residual_db[sel] ** 2))) if sel else float("nan")
 
     def consistent_with_noise(self, sigmas: float = 3.0) -> bool:
@@ -72,7 +77,7 @@ class FitSummary:
         return self.chi2 <= dof + sigmas * math.sqrt(2 * dof)
 
 
-Fitter = Callable[..., FitSummary]
+Fitter = Callable[..., CandidateFit]
 
 
 @dataclass(frozen=True)
@@ -87,7 +92,7 @@ class CandidateScore:
 
 @dataclass
 class DiscrepancyIteration:
-    before: FitSummary
+    before: CandidateFit
     candidates: list[CandidateScore]
     chosen: str | None
     reason: str
@@ -98,8 +103,8 @@ class DiscrepancyReport:
     """The workflow's result: the iterations (candidates with scores, the effect chosen and why),
     the final model and fit, and the misfit before (baseline) and after (final)."""
 
-    baseline: FitSummary
-    final: FitSummary
+    baseline: CandidateFit
+    final: CandidateFit
     iterations: list[DiscrepancyIteration] = field(default_factory=list)
     elapsed_s: float = 0.0
 
@@ -116,7 +121,7 @@ class DiscrepancyReport:
         return self.final.misfit_db
 
     def to_dict(self) -> dict:
-        def fit(s: FitSummary) -> dict:
+        def fit(s: CandidateFit) -> dict:
             return {"model": s.config.describe(), "effects": list(s.config.effects),
                     "values": s.values, "misfit_db": s.misfit_db, "chi2": s.chi2,
                     "n_residuals": s.n_residuals, "n_parameters": s.n_parameters, "bic": s.bic}
@@ -153,7 +158,7 @@ class DiscrepancyReport:
         return "\n".join(lines)
 
 
-def _converged(fitter: Fitter, fit: FitSummary) -> FitSummary:
+def _converged(fitter: Fitter, fit: CandidateFit) -> CandidateFit:
     """The accepted configuration refitted from its own values and from the default start, the
     best kept. Otherwise the next iteration's candidates are credited with what is only a better
     fit of this configuration: more iterations (the evaluation budget can end first), or another
@@ -168,11 +173,11 @@ def _converged(fitter: Fitter, fit: FitSummary) -> FitSummary:
     return best
 
 
-def diagnose(fitter: Fitter, *, directions: Sequence[str], baseline: ModelConfig = BASELINE,
+def diagnose(fitter: Fitter, *, directions: Sequence[str], baseline: ModelSpec = BASELINE,
              catalogue: Sequence[str] | None = None, max_iterations: int = 3,
              threshold: float = 10.0, screening_evaluations: int = 30,
              progress: Callable[[str], None] | None = None) -> DiscrepancyReport:
-    """Run the workflow with ``fitter(config, start_values, max_evaluations=None) -> FitSummary``
+    """Run the workflow with ``fitter(config, start_values, max_evaluations=None) -> CandidateFit``
     on data measured in ``directions``. ``catalogue`` limits the effects tried (default: all
     registered). Candidates are first screened with short fits (``screening_evaluations`` model
     evaluations each); the best one is then fitted to convergence before it is judged."""

@@ -10,17 +10,11 @@ import numpy as np
 
 from track_dyn_ros.model.parameters import TrackParameters
 
-from track_dyn_ros.inverse.parameters import ESTIMABLE_PARAMETERS, PARAMETER_UNITS
+from track_dyn_ros.model.estimable import unit_suffix
+
+from track_dyn_ros.inverse.parameters import ESTIMABLE_PARAMETERS
 
 __all__ = ["ParameterEstimate", "SetResiduals", "FitSummary", "TrackEstimate", "unit_suffix"]
-
-_UNIT_SUFFIX = {"N/m": "n_per_m", "N/m^2": "n_per_m2", "N s/m^2": "n_s_per_m2", "1": "dimensionless"}
-
-
-def unit_suffix(name: str) -> str:
-    """'pad_stiffness_vertical' -> 'pad_stiffness_vertical_n_per_m' (the unit in the name)."""
-    return f"{name}_{_UNIT_SUFFIX[PARAMETER_UNITS[name]]}"
-
 
 def _f(x) -> float | None:
     """float for JSON (None for NaN/inf, which JSON cannot hold)."""

@@ -189,8 +189,9 @@ ProgressCallback = Callable[[FitProgress], None]
 
 
 # ---------------------------------------------------------------------------------------- objective
-class _Objective:
-    """Whitened residuals of a set of direction forwards, over a parameter space."""
+class Objective:
+    """Whitened residuals of a set of direction forwards, over a parameter space (the engine's
+    objective: used by :func:`fit_track` and by the discrepancy workflow's fits)."""
 
     def __init__(self, space: ParameterSpace, base: TrackParameters, forwards: Mapping[str, DirectionForward],
                  weights: FitWeights, extra: Mapping[str, float] | None = None, step: float = 1e-3,
@@ -266,7 +267,8 @@ class _Objective:
         if hit is not None:
             return hit
         params = self.space.apply(self.base, x)
-        predictions = {d: fw.predict(params) for d, fw in self.forwards.items()}
+        values = self.space.effect_values(x) or None
+        predictions = {d: fw.predict(params, values) for d, fw in self.forwards.items()}
         parts = []
         for d, k, quantity, n in self.segments:
             s, p = self.forwards[d].sets[k], predictions[d][k]
@@ -333,7 +335,7 @@ def _sobol(p: int, n: int, seed: int) -> np.ndarray:
     return qmc.Sobol(d=p, scramble=True, seed=seed).random_base2(m)
 
 
-def _solve(obj: _Objective, x0: np.ndarray, *, max_evaluations: int, xtol: float, se_tolerance: float,
+def solve(obj: Objective, x0: np.ndarray, *, max_evaluations: int, xtol: float, se_tolerance: float,
            weights: FitWeights | None = None, run: "_Run | None" = None, label: str = "") -> LMResult:
     """Levenberg-Marquardt on the objective; with ``weights`` the extra errors are re-estimated
     from the residuals at every iteration (iteratively reweighted least squares)."""
@@ -383,7 +385,7 @@ class _Run:
         self.stages.append(info)
 
 
-def _global_stage(obj: _Objective, x_start: np.ndarray, options: FitOptions, multistart: int, run: _Run,
+def _global_stage(obj: Objective, x_start: np.ndarray, options: FitOptions, multistart: int, run: _Run,
                   seed: int) -> np.ndarray:
     """Sobol sample of the cheap objective, then local fits from the start and the best samples."""
     space = obj.space
@@ -408,7 +410,7 @@ def _global_stage(obj: _Objective, x_start: np.ndarray, options: FitOptions, mul
             starts.append(candidates[i])
     best_x, best_cost = starts[0], math.inf
     for k, s in enumerate(starts):
-        res = _solve(obj, s, max_evaluations=options.global_max_evaluations, xtol=options.global_xtol,
+        res = solve(obj, s, max_evaluations=options.global_max_evaluations, xtol=options.global_xtol,
                      se_tolerance=0.5)
         run.report(f"local fit {k + 1}/{len(starts)} (cheap model): cost {res.cost:.4g}", min(res.cost, best_cost))
         if res.cost < best_cost:
@@ -418,9 +420,9 @@ def _global_stage(obj: _Objective, x_start: np.ndarray, options: FitOptions, mul
     return best_x
 
 
-def _refine(obj: _Objective, x0: np.ndarray, options: FitOptions, weights: FitWeights, run: _Run, label: str):
+def _refine(obj: Objective, x0: np.ndarray, options: FitOptions, weights: FitWeights, run: _Run, label: str):
     """Iteratively reweighted Levenberg-Marquardt with the full model."""
-    res = _solve(obj, x0, max_evaluations=options.max_evaluations, xtol=options.xtol,
+    res = solve(obj, x0, max_evaluations=options.max_evaluations, xtol=options.xtol,
                  se_tolerance=options.se_tolerance, weights=weights, run=run, label=label)
     run.report(f"{label}{'converged' if res.converged else 'stopped'} after {res.iterations} iterations, "
                f"{res.evaluations} evaluations: cost {res.cost:.5g}; extra error "
@@ -428,7 +430,7 @@ def _refine(obj: _Objective, x0: np.ndarray, options: FitOptions, weights: FitWe
     return res.x, res.converged, res
 
 
-def _bootstrap(obj: _Objective, x_hat: np.ndarray, options: FitOptions, run: _Run) -> np.ndarray:
+def _bootstrap(obj: Objective, x_hat: np.ndarray, options: FitOptions, run: _Run) -> np.ndarray:
     """Moving-block bootstrap of the leverage-corrected whitened residuals within each run,
     each replicate refitted with the full model from the estimate. Returns (B, p) log params."""
     rng = np.random.default_rng(options.seed + 1)
@@ -450,7 +452,7 @@ def _bootstrap(obj: _Objective, x_hat: np.ndarray, options: FitOptions, run: _Ru
         # pseudo-data: measured* = model(x_hat) - r*, so raw*(x) = raw(x) - raw(x_hat) + r*
         obj.offset = e_star / factor - raw_hat
         try:
-            res = _solve(obj, x_hat, max_evaluations=options.bootstrap_max_evaluations, xtol=options.xtol,
+            res = solve(obj, x_hat, max_evaluations=options.bootstrap_max_evaluations, xtol=options.xtol,
                          se_tolerance=options.se_tolerance)
             samples.append(res.x)
         finally:
@@ -556,7 +558,7 @@ def fit_track(measurements: Sequence[MeasurementSet], base: TrackParameters, *,
     extra: dict[str, float] = {}
     converged = True
     res_final = None
-    last_objective: _Objective | None = None
+    last_objective: Objective | None = None
 
     def evaluation_reporter(every: int = 10):
         count = {"n": 0}
@@ -587,12 +589,12 @@ def fit_track(measurements: Sequence[MeasurementSet], base: TrackParameters, *,
             if multistart > 0:
                 run.stage = "global"
                 run.report(f"global stage for {', '.join(block_names)} on the {d} data")
-                cheap = _Objective(sub, block_base, {d: run.forwards_cheap[d]}, weights, step=step,
+                cheap = Objective(sub, block_base, {d: run.forwards_cheap[d]}, weights, step=step,
                                    on_evaluation=evaluation_reporter(25))
                 x_block = _global_stage(cheap, x_block, options, multistart, run, options.seed + k)
             run.stage = "refine"
             run.report(f"refining {', '.join(block_names)} with the full model on the {d} data")
-            obj = _Objective(sub, block_base, {d: run.forwards_full[d]}, weights, extra=extra, step=step,
+            obj = Objective(sub, block_base, {d: run.forwards_full[d]}, weights, extra=extra, step=step,
                              on_evaluation=evaluation_reporter())
             x_block, ok, res_final = _refine(obj, x_block, options, weights, run, f"{d}: ")
             converged = converged and ok
@@ -608,7 +610,7 @@ def fit_track(measurements: Sequence[MeasurementSet], base: TrackParameters, *,
     if last_objective is not None and not joint_needed and last_objective.space.names == space.names:
         final = last_objective            # one block with everything: its memo holds the Jacobian
     else:
-        final = _Objective(space, base, run.forwards_full, weights, extra=extra, step=step,
+        final = Objective(space, base, run.forwards_full, weights, extra=extra, step=step,
                            on_evaluation=evaluation_reporter())
     if joint_needed:
         run.report("joint refinement of all free parameters on all data")

@@ -1,7 +1,8 @@
 """The forward model of a fit: the coupled track model evaluated at exactly what was measured.
 
-:class:`ModelSpec` says which track model is fitted (rail, sleeper model, pad layout, number of
-sleepers; the options of :meth:`TrackModel.from_parameters`). A :class:`DirectionForward` holds,
+:class:`~track_dyn_ros.model.spec.ModelSpec` (the one model specification, re-exported here) says
+which track model is fitted: rail and sleeper kinds, pad layout, number of sleepers and waves, and
+the effects switched on. A :class:`DirectionForward` holds,
 for one direction, a template :class:`~track_dyn_ros.model.track.TrackModel` built once from the
 fixed properties (rail, sleeper geometry, spacing); a trial parameter set only replaces the supports
 (:meth:`TrackModel.with_supports`), so the rail object and its free-rail waves (cached by
@@ -15,7 +16,7 @@ measurement kept in each band.
 """
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -23,66 +24,13 @@ import numpy as np
 from track_dyn_ros.model.decay import decay_rate
 from track_dyn_ros.model.measurement import Quantity, conversion_factor
 from track_dyn_ros.model.parameters import TrackParameters
-from track_dyn_ros.model.track import Support, TrackModel, make_sleeper, pad_from_parameters, rail_waves
+from track_dyn_ros.model.spec import ModelSpec
+from track_dyn_ros.model.track import rail_waves
 from track_dyn_ros.model.waveguide import DEFAULT_N_WAVES, FreeRailWaves
 
 from track_dyn_ros.inverse.data import DB_PER_NEPER_AMPLITUDE, PreparedSet
 
 __all__ = ["ModelSpec", "Prediction", "DirectionForward", "SubsetWavesRail"]
-
-
-@dataclass(frozen=True, kw_only=True)
-class ModelSpec:
-    """Which coupled track model is fitted (options of TrackModel.from_parameters).
-
-    rail: 'fe' (2.5D FE, ``mesh``) or 'beam'; sleeper: 'flexible' or 'mass'; pad_config: spring
-    layout across the foot ('three', 'one', 'three_edges', 'all'); pad_lines: lines of springs along
-    the rail; n_sleepers: supports modelled (None: the parameters' n_sleepers, 131 for the presets);
-    n_waves: waves in the residue sum (Eq. 15). effects: names of model extensions included (for
-    the discrepancy workflow; recorded in the estimate).
-    """
-
-    rail: str = "fe"
-    sleeper: str = "flexible"
-    mesh: str = "mesh1"
-    pad_config: str = "three"
-    pad_lines: int = 1
-    n_sleepers: int | None = None
-    n_waves: int | None = DEFAULT_N_WAVES
-    effects: tuple[str, ...] = ()
-
-    def __post_init__(self) -> None:
-        if self.rail not in ("fe", "beam"):
-            raise ValueError(f"rail: 'fe' or 'beam' (got {self.rail!r})")
-        if self.sleeper not in ("flexible", "mass"):
-            raise ValueError(f"sleeper: 'flexible' or 'mass' (got {self.sleeper!r})")
-        if self.n_sleepers is not None and self.n_sleepers < 3:
-            raise ValueError(f"n_sleepers: at least 3 (got {self.n_sleepers})")
-        object.__setattr__(self, "effects", tuple(self.effects))
-
-    @property
-    def variant(self) -> str:
-        """Short name, e.g. 'fe_rail/flexible_sleeper/three_pad_springs'."""
-        lines = f"x{self.pad_lines}" if self.pad_lines > 1 else ""
-        return f"{self.rail}_rail/{self.sleeper}_sleeper/{self.pad_config}_pad_springs{lines}"
-
-    def template(self, params: TrackParameters, direction: str) -> TrackModel:
-        """The track model of ``params`` (its fixed properties matter; pads and ballast are
-        replaced per trial by :meth:`build`)."""
-        return TrackModel.from_parameters(params, direction, rail=self.rail, sleeper=self.sleeper,
-                                          mesh=self.mesh, pad_config=self.pad_config,
-                                          pad_lines=self.pad_lines, n_sleepers=self.n_sleepers,
-                                          n_waves=self.n_waves)
-
-    def supports(self, template: TrackModel, params: TrackParameters) -> list[Support]:
-        """The supports of ``template`` with the pads and sleepers (ballast) of ``params``.
-        Override to add an effect (e.g. a varying support)."""
-        pad = pad_from_parameters(params)
-        sleeper = make_sleeper(self.sleeper, params)
-        return [Support(s.position, pad, sleeper) for s in template.supports]
-
-    def build(self, template: TrackModel, params: TrackParameters) -> TrackModel:
-        return template.with_supports(self.supports(template, params))
 
 
 @dataclass(frozen=True, eq=False)
@@ -188,10 +136,10 @@ class DirectionForward:
     def frequencies(self) -> list[np.ndarray]:
         return [self.sets[m[0]].frequency_hz for m, _, _ in self._groups]
 
-    def predict(self, params: TrackParameters) -> list[Prediction]:
+    def predict(self, params: TrackParameters, values: Mapping[str, float] | None = None) -> list[Prediction]:
         """Model values for every set (in the order of ``sets``) with the pads and ballast of
-        ``params``."""
-        model = self.spec.build(self.template, params)
+        ``params`` and the effects' parameter ``values`` (default: the spec's)."""
+        model = self.spec.build(self.template, params, values)
         self.n_evaluations += 1
         out: list[Prediction | None] = [None] * len(self.sets)
         for members, exc, resp in self._groups:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from track_dyn_ros.model.estimable import ESTIMABLE
 from track_dyn_ros.model.parameters import TrackParameters
 
 __all__ = [
@@ -24,48 +25,20 @@ __all__ = [
     "ParameterSpace",
 ]
 
-#: The estimable parameters (TrackParameters field names), in a fixed order.
-ESTIMABLE_PARAMETERS: tuple[str, ...] = (
-    "pad_stiffness_vertical",
-    "pad_loss_factor_vertical",
-    "ballast_stiffness_vertical",
-    "ballast_damping_vertical",
-    "pad_stiffness_lateral",
-    "pad_loss_factor_lateral",
-    "ballast_stiffness_lateral",
-    "ballast_damping_lateral",
-)
+#: The estimable parameters (flat TrackParameters names), in a fixed order: views of the one
+#: registry, :data:`track_dyn_ros.model.estimable.ESTIMABLE`.
+ESTIMABLE_PARAMETERS: tuple[str, ...] = tuple(p.name for p in ESTIMABLE)
 
 #: SI unit of each parameter (as in the TrackEstimate message).
-PARAMETER_UNITS: dict[str, str] = {
-    "pad_stiffness_vertical": "N/m",
-    "pad_stiffness_lateral": "N/m",
-    "pad_loss_factor_vertical": "1",
-    "pad_loss_factor_lateral": "1",
-    "ballast_stiffness_vertical": "N/m^2",
-    "ballast_stiffness_lateral": "N/m^2",
-    "ballast_damping_vertical": "N s/m^2",
-    "ballast_damping_lateral": "N s/m^2",
-}
+PARAMETER_UNITS: dict[str, str] = {p.name: p.unit for p in ESTIMABLE}
 
 #: The direction whose response a parameter mainly governs. Cross-effects exist (the lateral
 #: response depends on the vertical pad stiffness through rail roll; the vertical one weakly on the
 #: lateral pad stiffness through foot spreading) and are kept in joint fits.
-PARAMETER_DIRECTION: dict[str, str] = {name: name.rsplit("_", 1)[1] for name in ESTIMABLE_PARAMETERS}
+PARAMETER_DIRECTION: dict[str, str] = {p.name: p.direction for p in ESTIMABLE}
 
-#: Default plausibility bounds (SI). Pads from very soft (5 MN/m) to very stiff (5 GN/m) studded
-#: pads; loss factors 0.01-1.5 (the model requires < 2); ballast per metre of sleeper from a
-#: nearly hanging sleeper to frozen ballast.
-DEFAULT_BOUNDS: dict[str, tuple[float, float]] = {
-    "pad_stiffness_vertical": (5e6, 5e9),
-    "pad_stiffness_lateral": (1e6, 2e9),
-    "pad_loss_factor_vertical": (0.01, 1.5),
-    "pad_loss_factor_lateral": (0.01, 1.5),
-    "ballast_stiffness_vertical": (1e6, 2e9),
-    "ballast_stiffness_lateral": (1e6, 2e9),
-    "ballast_damping_vertical": (1e2, 5e6),
-    "ballast_damping_lateral": (1e2, 5e6),
-}
+#: Default plausibility bounds (SI), from the registry.
+DEFAULT_BOUNDS: dict[str, tuple[float, float]] = {p.name: p.bounds for p in ESTIMABLE}
 
 
 def default_free_parameters(directions: Sequence[str]) -> tuple[str, ...]:
@@ -77,21 +50,35 @@ def default_free_parameters(directions: Sequence[str]) -> tuple[str, ...]:
 
 @dataclass(frozen=True)
 class ParameterSpace:
-    """The free parameters and their log coordinates.
+    """The free parameters and the coordinates the optimiser works in.
 
-    names: free parameter names (a subset of ESTIMABLE_PARAMETERS, in that order).
-    reference: (p,) values defining x = 0 (the start of the fit), SI.
-    lower, upper: (p,) bounds, SI, with 0 < lower < reference < upper.
+    names: free parameter names: estimable track parameters (a subset of ESTIMABLE_PARAMETERS, in
+    that order), then the effects' extra parameters (model.effects.ExtraParameter), in theirs.
+    reference: (p,) values defining x = 0 (the start of the fit), SI. lower, upper: (p,) bounds.
+    log: (p,) whether x is ln(value / reference) (positive scale parameters: every estimable one,
+    and extra parameters declared ``log``) or value - reference (e.g. a support fraction in [0, 1]).
+    n_track: how many of ``names`` are track parameters (the rest are effect parameters).
     """
 
     names: tuple[str, ...]
     reference: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
+    log: np.ndarray | None = None
+    n_track: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.log is None:
+            object.__setattr__(self, "log", np.ones(len(self.names), bool))
+        if self.n_track is None:
+            object.__setattr__(self, "n_track", len(self.names))
 
     @classmethod
     def build(cls, names: Sequence[str], start: Mapping[str, float],
-              bounds: Mapping[str, tuple[float, float]] | None = None) -> "ParameterSpace":
+              bounds: Mapping[str, tuple[float, float]] | None = None, extras: Sequence = ()) -> "ParameterSpace":
+        """Track parameters ``names`` (start values from ``start``, bounds DEFAULT_BOUNDS overridden
+        by ``bounds``) and the effects' ``extras`` (ExtraParameter: bounds and scale of their own;
+        start from ``start`` if given, clipped into the bounds, else their declared start)."""
         names = tuple(names)
         unknown = [n for n in names if n not in ESTIMABLE_PARAMETERS]
         if unknown:
@@ -117,39 +104,62 @@ class ParameterSpace:
             ref.append(value)
             lo.append(low)
             hi.append(high)
-        return cls(names, np.array(ref), np.array(lo), np.array(hi))
+        log = [True] * len(names)
+        for p in extras:
+            span = p.upper - p.lower
+            # keep the reference strictly inside, so that both bounds stay reachable
+            value = float(np.clip(start.get(p.name, p.start), p.lower + 1e-9 * span, p.upper - 1e-9 * span))
+            ref.append(value)
+            lo.append(p.lower)
+            hi.append(p.upper)
+            log.append(bool(p.log))
+        return cls(names + tuple(p.name for p in extras), np.array(ref), np.array(lo), np.array(hi),
+                   np.array(log, bool), len(names))
 
     @property
     def size(self) -> int:
         return len(self.names)
 
     @property
+    def track_names(self) -> tuple[str, ...]:
+        return self.names[: self.n_track]
+
+    def _to_x(self, v: np.ndarray) -> np.ndarray:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(self.log, np.log(v / self.reference), v - self.reference)
+
+    @property
     def x_lower(self) -> np.ndarray:
-        return np.log(self.lower / self.reference)
+        return self._to_x(self.lower)
 
     @property
     def x_upper(self) -> np.ndarray:
-        return np.log(self.upper / self.reference)
+        return self._to_x(self.upper)
 
     def to_x(self, values: Mapping[str, float] | np.ndarray) -> np.ndarray:
         if isinstance(values, Mapping):
             values = np.array([float(values[n]) for n in self.names])
-        return np.log(np.asarray(values, float) / self.reference)
+        return self._to_x(np.asarray(values, float))
 
     def values(self, x: np.ndarray) -> np.ndarray:
-        return self.reference * np.exp(np.asarray(x, float))
+        x = np.asarray(x, float)
+        return np.where(self.log, self.reference * np.exp(x), self.reference + x)
 
     def as_dict(self, x: np.ndarray) -> dict[str, float]:
         return {n: float(v) for n, v in zip(self.names, self.values(x))}
+
+    def effect_values(self, x: np.ndarray) -> dict[str, float]:
+        """The effects' parameter values at ``x``."""
+        return dict(list(self.as_dict(x).items())[self.n_track:])
 
     def clip(self, x: np.ndarray, margin: float = 1e-9) -> np.ndarray:
         return np.clip(x, self.x_lower + margin, self.x_upper - margin)
 
     def apply(self, base: TrackParameters, x: np.ndarray) -> TrackParameters:
-        """``base`` with the free parameters set to the values at ``x``."""
-        return base.replace(**self.as_dict(x))
+        """``base`` with the free track parameters set to the values at ``x``."""
+        return base.replace(**dict(list(self.as_dict(x).items())[: self.n_track]))
 
     def subspace(self, names: Sequence[str]) -> "ParameterSpace":
         idx = [self.names.index(n) for n in names]
         return ParameterSpace(tuple(self.names[i] for i in idx), self.reference[idx], self.lower[idx],
-                              self.upper[idx])
+                              self.upper[idx], self.log[idx], sum(1 for i in idx if i < self.n_track))

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from track_dyn_ros.inverse.parameters import PARAMETER_UNITS
+from track_dyn_ros.model.estimable import ESTIMABLE_BY_NAME
 from track_dyn_ros.model.decay import DecayRate
 from track_dyn_ros.model.measurement import (
     Direction,
@@ -61,8 +61,8 @@ DISCREPANCY_REPORT_TYPE = "track_dyn_msgs/msg/DiscrepancyReport"
 DIAGNOSTIC_ARRAY_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
 
 # Parameters of a TrackEstimate, with their SI unit (the message field names): the estimable
-# parameters of the inverse layer, in the message's order.
-ESTIMATED_PARAMETERS: dict[str, str] = {name: PARAMETER_UNITS[name] for name in (
+# parameters of the registry (model.estimable), in the message's order.
+ESTIMATED_PARAMETERS: dict[str, str] = {name: ESTIMABLE_BY_NAME[name].unit for name in (
     "pad_stiffness_vertical", "pad_stiffness_lateral", "pad_loss_factor_vertical",
     "pad_loss_factor_lateral", "ballast_stiffness_vertical", "ballast_stiffness_lateral",
     "ballast_damping_vertical", "ballast_damping_lateral")}

@@ -314,7 +314,7 @@ class MeasurementProcessor:
         """The discrepancy workflow on an accepted set: a discrepancy_report and its status."""
         from track_dyn_ros.inverse.discrepancy import diagnose
         from track_dyn_ros.inverse.effect_fit import EffectFitter
-        from track_dyn_ros.inverse.effects import ModelConfig
+        from track_dyn_ros.model.spec import ModelSpec
         from track_dyn_ros.model.parameters import load_preset
 
         identity = request.identity
@@ -323,7 +323,7 @@ class MeasurementProcessor:
                                   "reason": reason}
         try:
             fitter = EffectFitter([request.measurement_set], load_preset(self.settings.track_preset))
-            report = diagnose(fitter, directions=fitter.directions, baseline=ModelConfig(n_sleepers=61))
+            report = diagnose(fitter, directions=fitter.directions, baseline=ModelSpec.baseline(n_sleepers=61))
         except Exception as error:  # noqa: BLE001 - a failed diagnosis is reported, never fatal
             message = f"discrepancy workflow failed: {type(error).__name__}: {error}"
             values["traceback"] = traceback.format_exc(limit=3).strip().replace("\n", " | ")

@@ -22,7 +22,11 @@ from typing import Any, Callable
 
 __all__ = [
     "ParameterError",
+    "RailParameters",
+    "PadParameters",
+    "BallastParameters",
     "SleeperParameters",
+    "FLAT_FIELDS",
     "TrackParameters",
     "load_preset",
     "load_sleeper_preset",
@@ -131,8 +135,34 @@ def _from_mapping(cls: type, data: Mapping[str, Any], prefix: str = "") -> dict[
 
 # --- the dataclasses ---------------------------------------------------------------------------
 
+class _Component:
+    """Shared behaviour of the component dataclasses: validation, replace, plain-dict round trip."""
+
+    _CHECKS: dict = {}
+
+    def __post_init__(self) -> None:
+        _apply_checks(self, self._CHECKS)
+
+    def replace(self, **changes: Any):
+        """A copy with ``changes`` applied (validated again)."""
+        return _replace(self, changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict of the fields (JSON/TOML compatible)."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], *, prefix: str = ""):
+        """Inverse of :meth:`to_dict`; unknown or missing keys raise :class:`ParameterError`."""
+        kwargs = _from_mapping(cls, data, prefix)
+        try:
+            return cls(**kwargs)
+        except ParameterError as err:
+            raise ParameterError(prefix + err.field, err.reason) from None
+
+
 @dataclass(frozen=True, kw_only=True)
-class SleeperParameters:
+class SleeperParameters(_Component):
     """A sleeper as a uniform Timoshenko beam (Table 1 of the paper). SI units.
 
     youngs_modulus (Pa), shear_modulus (Pa), density (kg/m^3, equivalent for the uniform section),
@@ -163,119 +193,203 @@ class SleeperParameters:
         "mass": _positive,
     }
 
-    def __post_init__(self) -> None:
-        _apply_checks(self, self._CHECKS)
-
     @property
     def area(self) -> float:
         """Cross-section area of the equivalent uniform section, m^2."""
         return self.height * self.breadth
 
-    def replace(self, **changes: Any) -> "SleeperParameters":
-        """A copy with ``changes`` applied (validated again)."""
-        return _replace(self, changes)
 
-    def to_dict(self) -> dict[str, Any]:
-        """Plain dict of the fields (JSON/TOML compatible)."""
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+@dataclass(frozen=True, kw_only=True)
+class RailParameters(_Component):
+    """The rail: section (name of the cross-section, e.g. "56E1"), youngs_modulus (Pa),
+    poisson_ratio (-), density (kg/m^3), loss_factor_vertical / _lateral (-, hysteretic)."""
 
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any], *, prefix: str = "") -> "SleeperParameters":
-        """Inverse of :meth:`to_dict`; unknown or missing keys raise :class:`ParameterError`."""
-        kwargs = _from_mapping(cls, data, prefix)
-        try:
-            return cls(**kwargs)
-        except ParameterError as err:
-            raise ParameterError(prefix + err.field, err.reason) from None
+    section: str = "56E1"
+    youngs_modulus: float
+    poisson_ratio: float
+    density: float
+    loss_factor_vertical: float
+    loss_factor_lateral: float
+
+    _CHECKS = {"section": _text, "youngs_modulus": _positive, "poisson_ratio": _poisson,
+               "density": _positive, "loss_factor_vertical": _loss_factor,
+               "loss_factor_lateral": _loss_factor}
+
+    def loss_factor(self, direction: Any) -> float:
+        """The rail loss factor of ``direction`` ('vertical' or 'lateral')."""
+        return self.loss_factor_vertical if _axis_name(direction) == "vertical" else self.loss_factor_lateral
+
+
+@dataclass(frozen=True, kw_only=True)
+class PadParameters(_Component):
+    """One rail pad: stiffness_vertical / _lateral (N/m, per pad), loss_factor_vertical / _lateral
+    (-; the pad stiffness is k(1 + i eta))."""
+
+    stiffness_vertical: float
+    stiffness_lateral: float
+    loss_factor_vertical: float
+    loss_factor_lateral: float
+
+    _CHECKS = {"stiffness_vertical": _positive, "stiffness_lateral": _positive,
+               "loss_factor_vertical": _loss_factor, "loss_factor_lateral": _loss_factor}
+
+
+@dataclass(frozen=True, kw_only=True)
+class BallastParameters(_Component):
+    """The ballast under a sleeper, per unit length along the sleeper: stiffness_vertical /
+    _lateral (N/m^2), damping_vertical / _lateral (N s/m^2); visco-elastic k + i omega c. Zero is
+    allowed (a free, hanging sleeper); negative values are not."""
+
+    stiffness_vertical: float
+    stiffness_lateral: float
+    damping_vertical: float
+    damping_lateral: float
+
+    _CHECKS = {"stiffness_vertical": _non_negative, "stiffness_lateral": _non_negative,
+               "damping_vertical": _non_negative, "damping_lateral": _non_negative}
+
+    def scaled(self, fraction: float) -> "BallastParameters":
+        """The same ballast carrying ``fraction`` of its stiffness and damping (a voided support)."""
+        return self.replace(**{f.name: getattr(self, f.name) * fraction for f in dataclasses.fields(self)})
+
+    def as_keywords(self) -> dict[str, float]:
+        """``ballast_<field>`` keyword arguments of the sleeper models' constructors."""
+        return {f"ballast_{k}": v for k, v in self.to_dict().items()}
+
+
+def _axis_name(direction: Any) -> str:
+    name = str(getattr(direction, "value", direction))
+    if name not in ("vertical", "lateral"):
+        raise ValueError(f"direction: expected 'vertical' or 'lateral', got {direction!r}")
+    return name
+
+
+#: Flat (preset-file) names of the component fields: name -> (component, field). The presets and
+#: ``to_dict`` use these; they are also attributes of :class:`TrackParameters`.
+FLAT_FIELDS: dict[str, tuple[str, str]] = {
+    **{f"rail_{k}": ("rail", k) for k in ("section", "youngs_modulus", "poisson_ratio", "density",
+                                          "loss_factor_vertical", "loss_factor_lateral")},
+    **{f"pad_{k}": ("pad", k) for k in ("stiffness_vertical", "stiffness_lateral",
+                                        "loss_factor_vertical", "loss_factor_lateral")},
+    **{f"ballast_{k}": ("ballast", k) for k in ("stiffness_vertical", "stiffness_lateral",
+                                                "damping_vertical", "damping_lateral")},
+}
+_COMPONENT_TYPES = {"rail": RailParameters, "pad": PadParameters, "ballast": BallastParameters,
+                    "sleeper": SleeperParameters}
+_FLAT_ORDER = ("name", *[k for k in FLAT_FIELDS if k.startswith(("rail_", "pad_"))], "sleeper_spacing",
+               "sleeper", "rail_seat_position", *[k for k in FLAT_FIELDS if k.startswith("ballast_")],
+               "n_sleepers")
 
 
 @dataclass(frozen=True, kw_only=True)
 class TrackParameters:
-    """A ballasted track (Table 2 of the paper). SI units.
+    """A ballasted track (Table 2 of the paper), grouped by component. SI units.
 
-    Rail: rail_section (name of the cross-section, e.g. "56E1"), rail_youngs_modulus (Pa),
-    rail_poisson_ratio (-), rail_density (kg/m^3), rail_loss_factor_vertical / _lateral (-).
-    Rail pad, per pad: pad_stiffness_vertical / _lateral (N/m), pad_loss_factor_vertical /
-    _lateral (-; pad stiffness is k(1 + i eta)).
-    Sleepers: sleeper_spacing (m), sleeper (:class:`SleeperParameters`), rail_seat_position (m from
-    the sleeper end to the rail centre), n_sleepers (-, number of discrete supports modelled).
-    Ballast, per unit length along the sleeper: ballast_stiffness_vertical / _lateral (N/m^2),
-    ballast_damping_vertical / _lateral (N s/m^2); visco-elastic k + i omega c. Zero ballast is
-    allowed (a free sleeper); negative values are not.
+    rail (:class:`RailParameters`), pad (:class:`PadParameters`, one per support), sleeper
+    (:class:`SleeperParameters`), ballast (:class:`BallastParameters`, a component of the support,
+    under each sleeper); sleeper_spacing (m), rail_seat_position (m from the sleeper end to the rail
+    centre), n_sleepers (-, discrete supports modelled). The flat preset names of
+    :data:`FLAT_FIELDS` (``pad_stiffness_vertical``, ``ballast_damping_lateral``, ...) are
+    attributes too, and :meth:`replace`, :meth:`to_dict` and :meth:`from_dict` speak them.
     """
 
     name: str
-    rail_section: str = "56E1"
-    rail_youngs_modulus: float
-    rail_poisson_ratio: float
-    rail_density: float
-    rail_loss_factor_vertical: float
-    rail_loss_factor_lateral: float
-    pad_stiffness_vertical: float
-    pad_stiffness_lateral: float
-    pad_loss_factor_vertical: float
-    pad_loss_factor_lateral: float
-    sleeper_spacing: float
+    rail: RailParameters
+    pad: PadParameters
     sleeper: SleeperParameters
+    ballast: BallastParameters
+    sleeper_spacing: float
     rail_seat_position: float
-    ballast_stiffness_vertical: float
-    ballast_stiffness_lateral: float
-    ballast_damping_vertical: float
-    ballast_damping_lateral: float
     n_sleepers: int = 131
 
-    _CHECKS = {
-        "name": _text, "rail_section": _text,
-        "rail_youngs_modulus": _positive, "rail_poisson_ratio": _poisson,
-        "rail_density": _positive,
-        "rail_loss_factor_vertical": _loss_factor, "rail_loss_factor_lateral": _loss_factor,
-        "pad_stiffness_vertical": _positive, "pad_stiffness_lateral": _positive,
-        "pad_loss_factor_vertical": _loss_factor, "pad_loss_factor_lateral": _loss_factor,
-        "sleeper_spacing": _positive, "rail_seat_position": _real,
-        "ballast_stiffness_vertical": _non_negative, "ballast_stiffness_lateral": _non_negative,
-        "ballast_damping_vertical": _non_negative, "ballast_damping_lateral": _non_negative,
-        "n_sleepers": _count,
-    }
+    _CHECKS = {"name": _text, "sleeper_spacing": _positive, "rail_seat_position": _real,
+               "n_sleepers": _count}
 
     def __post_init__(self) -> None:
         _apply_checks(self, self._CHECKS)
-        if not isinstance(self.sleeper, SleeperParameters):
-            raise ParameterError("sleeper", f"must be SleeperParameters (got {type(self.sleeper).__name__})")
+        for key, cls in _COMPONENT_TYPES.items():
+            if not isinstance(getattr(self, key), cls):
+                raise ParameterError(key, f"must be {cls.__name__} (got {type(getattr(self, key)).__name__})")
         if not 0.0 <= self.rail_seat_position <= self.sleeper.length:
             raise ParameterError(
                 "rail_seat_position",
                 f"must lie on the sleeper, in [0, {self.sleeper.length}] m (got {self.rail_seat_position})")
 
-    def replace(self, **changes: Any) -> "TrackParameters":
-        """A copy with ``changes`` applied (validated again).
+    def __getattr__(self, name: str) -> Any:
+        # only called when normal lookup fails: the flat names of the component fields
+        where = FLAT_FIELDS.get(name)
+        if where is None:
+            raise AttributeError(f"{type(self).__name__!s} has no attribute {name!r}")
+        return getattr(object.__getattribute__(self, where[0]), where[1])
 
-        ``sleeper`` may be a :class:`SleeperParameters` or a mapping of changes to the current
-        sleeper, e.g. ``track.replace(sleeper={"mass": 280.0})``.
-        """
-        if "sleeper" in changes and isinstance(changes["sleeper"], Mapping):
-            try:
-                changes = {**changes, "sleeper": self.sleeper.replace(**changes["sleeper"])}
-            except ParameterError as err:
-                raise ParameterError("sleeper." + err.field, err.reason) from None
-        return _replace(self, changes)
+    def replace(self, **changes: Any) -> "TrackParameters":
+        """A copy with ``changes`` applied (validated again). Keys: the flat names
+        (``pad_stiffness_vertical=...``), the track's own fields, or a component given as an
+        instance or as a mapping of changes, e.g. ``track.replace(sleeper={"mass": 280.0})``."""
+        top: dict[str, Any] = {}
+        parts: dict[str, dict[str, Any]] = {}
+        for key, value in changes.items():
+            if key in FLAT_FIELDS:
+                component, name = FLAT_FIELDS[key]
+                parts.setdefault(component, {})[name] = value
+            elif key in _COMPONENT_TYPES and isinstance(value, Mapping):
+                parts.setdefault(key, {}).update(value)
+            else:
+                top[key] = value
+        for component, values in parts.items():
+            top[component] = _component_replace(getattr(self, component), component, values)
+        return _replace(self, top)
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain nested dict (JSON/TOML compatible); ``sleeper`` becomes a dict."""
-        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
-        out["sleeper"] = self.sleeper.to_dict()
-        return out
+        """Plain dict in the flat preset format (JSON/TOML compatible); ``sleeper`` becomes a dict."""
+        return {k: self.sleeper.to_dict() if k == "sleeper" else getattr(self, k) for k in _FLAT_ORDER}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "TrackParameters":
         """Inverse of :meth:`to_dict`. ``sleeper`` may be a dict of its fields, a
         :class:`SleeperParameters`, or the name of a sleeper preset (as in the TOML files)."""
-        kwargs = _from_mapping(cls, data)
-        sleeper = kwargs["sleeper"]
+        if not isinstance(data, Mapping):
+            raise ParameterError("track", f"must be a mapping (got {type(data).__name__})")
+        unknown = sorted(set(data) - set(_FLAT_ORDER))
+        if unknown:
+            raise ParameterError(unknown[0], "unknown field for TrackParameters")
+        required = [k for k in _FLAT_ORDER if k not in ("rail_section", "n_sleepers")]
+        missing = [k for k in required if k not in data]
+        if missing:
+            raise ParameterError(missing[0], "missing (required by TrackParameters)")
+        sleeper = data["sleeper"]
         if isinstance(sleeper, str):
-            kwargs["sleeper"] = load_sleeper_preset(sleeper)
+            sleeper = load_sleeper_preset(sleeper)
         elif isinstance(sleeper, Mapping):
-            kwargs["sleeper"] = SleeperParameters.from_dict(sleeper, prefix="sleeper.")
-        return cls(**kwargs)
+            sleeper = SleeperParameters.from_dict(sleeper, prefix="sleeper.")
+        parts: dict[str, dict[str, Any]] = {c: {} for c in ("rail", "pad", "ballast")}
+        for key, (component, name) in FLAT_FIELDS.items():
+            if key in data:
+                parts[component][name] = data[key]
+        components = {c: _component_build(_COMPONENT_TYPES[c], c, v) for c, v in parts.items()}
+        top = {k: data[k] for k in ("name", "sleeper_spacing", "rail_seat_position", "n_sleepers") if k in data}
+        return cls(sleeper=sleeper, **components, **top)
+
+
+def _flat_name(component: str, field_name: str) -> str:
+    return f"{component}.{field_name}" if component == "sleeper" else f"{component}_{field_name}"
+
+
+def _component_replace(current: Any, component: str, values: Mapping[str, Any]) -> Any:
+    unknown = sorted(set(values) - {f.name for f in dataclasses.fields(current)})
+    if unknown:
+        raise ParameterError(_flat_name(component, unknown[0]), f"unknown field for {type(current).__name__}")
+    try:
+        return current.replace(**values)
+    except ParameterError as err:
+        raise ParameterError(_flat_name(component, err.field), err.reason) from None
+
+
+def _component_build(cls: type, component: str, values: Mapping[str, Any]) -> Any:
+    try:
+        return cls(**values)
+    except ParameterError as err:
+        raise ParameterError(_flat_name(component, err.field), err.reason) from None
 
 
 def _replace(obj: Any, changes: Mapping[str, Any]):

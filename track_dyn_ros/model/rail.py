@@ -12,7 +12,7 @@ Both give DOF-space vectors that the residue sum of :mod:`waveguide` projects on
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import Protocol
 
 import numpy as np
@@ -201,3 +201,44 @@ class BeamRailModel(_WavesMixin):
             return self.beam.point_vectors(pts, axis)
         except ValueError:  # e.g. a vertical-only beam has no lateral DOF: springs do nothing
             return np.zeros((self.beam.n_dofs, len(pts)))
+
+
+# --- registered kinds (model.kinds) ------------------------------------------------------------
+
+def _check_section(params) -> None:
+    if params.rail.section != "56E1":
+        raise ValueError(f"rail_section: only 56E1 is available, got {params.rail.section!r}")
+
+
+@lru_cache(maxsize=16)
+def _fe_rail(mesh: str, e: float, nu: float, rho: float, eta: float) -> FERail:
+    return FERail.rail_56e1(mesh=mesh, youngs_modulus=e, poisson_ratio=nu, density=rho, loss_factor=eta)
+
+
+@lru_cache(maxsize=16)
+def _beam_rail(e: float, nu: float, rho: float, eta: float) -> BeamRailModel:
+    return BeamRailModel.rail_56e1(youngs_modulus=e, poisson_ratio=nu, density=rho,
+                                   loss_factor_vertical=eta, loss_factor_lateral=eta)
+
+
+def build_fe_rail(params, direction: str, mesh: str = "mesh1") -> FERail:
+    """The 2.5D FE 56E1 rail of ``mesh`` with the rail loss factor of ``direction`` (cached)."""
+    _check_section(params)
+    r = params.rail
+    return _fe_rail(mesh, r.youngs_modulus, r.poisson_ratio, r.density, r.loss_factor(direction))
+
+
+def build_beam_rail(params, direction: str, mesh: str = "mesh1") -> BeamRailModel:
+    """The Timoshenko-beam 56E1 rail (with torsion) with the loss factor of ``direction`` (cached)."""
+    _check_section(params)
+    r = params.rail
+    return _beam_rail(r.youngs_modulus, r.poisson_ratio, r.density, r.loss_factor(direction))
+
+
+def _register() -> None:
+    from track_dyn_ros.model.kinds import RailKind, register_rail_kind
+    register_rail_kind(RailKind("fe", build_fe_rail, "2.5D FE rail"))
+    register_rail_kind(RailKind("beam", build_beam_rail, "Timoshenko beam rail"))
+
+
+_register()

@@ -59,7 +59,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 import scipy.linalg as la
@@ -132,6 +132,8 @@ class FlexibleSleeper:
     ballast_stiffness_lateral (N/m^2), ballast_damping_vertical, ballast_damping_lateral
     (N s/m^2); "lateral" acts along the sleeper axis (track lateral) on the underside.
     """
+
+    kind: ClassVar[str] = "flexible"
 
     length: float
     youngs_modulus: float
@@ -412,6 +414,8 @@ class MassSleeper:
     under it. Every point moves alike; y and z do not couple.
     """
 
+    kind: ClassVar[str] = "mass"
+
     mass: float
     stiffness_vertical: float
     damping_vertical: float
@@ -473,3 +477,18 @@ class MassSleeper:
         out[:, :m, :m] = (1.0 / lateral)[:, None, None]
         out[:, m:, m:] = (1.0 / vertical)[:, None, None]
         return out
+
+
+# --- registered kinds (model.kinds) ------------------------------------------------------------
+
+def _register() -> None:
+    from track_dyn_ros.model.kinds import SleeperKind, register_sleeper_kind
+    register_sleeper_kind(SleeperKind(
+        "flexible", lambda sleeper, ballast: FlexibleSleeper.from_parameters(sleeper, **ballast.as_keywords()),
+        "flexible sleepers (Timoshenko beam on ballast, §2.4)"))
+    register_sleeper_kind(SleeperKind(
+        "mass", lambda sleeper, ballast: MassSleeper.from_parameters(sleeper, **ballast.as_keywords()),
+        "mass sleepers (rigid half-sleeper on lumped ballast, §4.1)"))
+
+
+_register()

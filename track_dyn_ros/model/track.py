@@ -16,9 +16,9 @@ import numpy as np
 from track_dyn_ros.model.coupling import solve_coupled
 from track_dyn_ros.model.decay import DecayRate, EN15461_POSITIONS_IN_SPANS, decay_rate
 from track_dyn_ros.model.pad import RailPad
-from track_dyn_ros.model.parameters import TrackParameters, load_preset
-from track_dyn_ros.model.rail import BeamRailModel, FERail, RailModel, _axis
-from track_dyn_ros.model.sleeper import FlexibleSleeper, MassSleeper
+from track_dyn_ros.model.kinds import rail_kind, sleeper_kind
+from track_dyn_ros.model.parameters import TrackParameters, _axis_name, load_preset
+from track_dyn_ros.model.rail import RailModel
 from track_dyn_ros.model.waveguide import DEFAULT_N_WAVES, FreeRailWaves, default_frequencies
 
 #: Pad layouts across the foot (§4.3): see section.pad_spring_layout.
@@ -80,8 +80,7 @@ class TrackModel:
         """The paper's track: ``n_sleepers`` (default params.n_sleepers) equally spaced supports
         centred on x = 0 (a sleeper at x = 0 for an odd count), identical pads and sleepers.
         rail: 'fe' (2.5D FE, ``mesh``) or 'beam' (Timoshenko, §4.2); sleeper: 'flexible' or 'mass'."""
-        eta = params.rail_loss_factor_vertical if direction == "vertical" else params.rail_loss_factor_lateral
-        rail_model = make_rail(rail, params, eta, mesh)
+        rail_model = make_rail(rail, params, mesh=mesh, direction=direction)
         pad = pad or pad_from_parameters(params)
         sl = make_sleeper(sleeper, params)
         n = n_sleepers or params.n_sleepers
@@ -287,41 +286,21 @@ def pad_from_parameters(params: TrackParameters) -> RailPad:
 
 
 def make_sleeper(kind: str, params: TrackParameters, **ballast_overrides):
-    """'flexible' (Timoshenko beam on ballast, §2.4) or 'mass' (half a sleeper, §4.1)."""
-    ballast = dict(ballast_stiffness_vertical=params.ballast_stiffness_vertical,
-                   ballast_damping_vertical=params.ballast_damping_vertical,
-                   ballast_stiffness_lateral=params.ballast_stiffness_lateral,
-                   ballast_damping_lateral=params.ballast_damping_lateral)
-    ballast.update(ballast_overrides)
-    if kind == "flexible":
-        return FlexibleSleeper.from_parameters(params.sleeper, **ballast)
-    if kind == "mass":
-        return MassSleeper.from_parameters(params.sleeper, **ballast)
-    raise ValueError(f"sleeper: expected 'flexible' or 'mass', got {kind!r}")
+    """The sleeper of registered ``kind`` ('flexible': Timoshenko beam on ballast, §2.4; 'mass':
+    half a sleeper, §4.1) on the ballast of ``params`` (``ballast_<field>`` overrides allowed)."""
+    ballast = params.ballast
+    if ballast_overrides:
+        ballast = ballast.replace(**{k.removeprefix("ballast_"): v for k, v in ballast_overrides.items()})
+    return sleeper_kind(kind).build(params.sleeper, ballast)
 
 
-def make_rail(kind: str, params: TrackParameters, loss_factor: float, mesh: str = "mesh1") -> RailModel:
-    """'fe' (2.5D FE 56E1 rail of ``mesh``) or 'beam' (Timoshenko beam with torsion)."""
-    if params.rail_section != "56E1":
-        raise ValueError(f"rail_section: only 56E1 is available, got {params.rail_section!r}")
-    if kind == "fe":
-        return _fe_rail(mesh, params.rail_youngs_modulus, params.rail_poisson_ratio,
-                        params.rail_density, loss_factor)
-    if kind == "beam":
-        return _beam_rail(params.rail_youngs_modulus, params.rail_poisson_ratio,
-                          params.rail_density, loss_factor)
-    raise ValueError(f"rail: expected 'fe' or 'beam', got {kind!r}")
-
-
-@lru_cache(maxsize=16)
-def _fe_rail(mesh, e, nu, rho, eta) -> FERail:
-    return FERail.rail_56e1(mesh=mesh, youngs_modulus=e, poisson_ratio=nu, density=rho, loss_factor=eta)
-
-
-@lru_cache(maxsize=16)
-def _beam_rail(e, nu, rho, eta) -> BeamRailModel:
-    return BeamRailModel.rail_56e1(youngs_modulus=e, poisson_ratio=nu, density=rho,
-                                   loss_factor_vertical=eta, loss_factor_lateral=eta)
+def make_rail(kind: str, params: TrackParameters, loss_factor: float | None = None, mesh: str = "mesh1",
+              direction: str = "vertical") -> RailModel:
+    """The rail of registered ``kind`` ('fe': 2.5D FE 56E1 rail of ``mesh``; 'beam': Timoshenko beam
+    with torsion) for ``direction``; ``loss_factor`` overrides that direction's rail loss factor."""
+    if loss_factor is not None:
+        params = params.replace(**{f"rail_loss_factor_{_axis_name(direction)}": loss_factor})
+    return rail_kind(kind).build(params, _axis_name(direction), mesh)
 
 
 _WAVES: dict = {}

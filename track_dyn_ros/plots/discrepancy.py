@@ -7,8 +7,8 @@ import numpy as np
 
 
 def _series(summary, quantity: str):
-    rows = [(float(lab.split("/")[2]), r) for lab, r in zip(summary.labels, summary.residual_db)
-            if lab.split("/")[1] == quantity]
+    rows = [(lab.frequency_hz, r) for lab, r in zip(summary.labels, summary.residual_db)
+            if lab.quantity == quantity]
     if not rows:
         return np.zeros(0), np.zeros(0)
     f, r = np.array(rows).T

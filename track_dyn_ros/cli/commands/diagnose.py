@@ -54,7 +54,7 @@ def _read_sets(path: Path, direction: str, index: int):
 def run(args: argparse.Namespace) -> int:
     from track_dyn_ros.inverse.discrepancy import diagnose
     from track_dyn_ros.inverse.effect_fit import EffectFitter
-    from track_dyn_ros.inverse.effects import ModelConfig
+    from track_dyn_ros.model.spec import ModelSpec
     from track_dyn_ros.model.parameters import load_preset
     from track_dyn_ros.plots.discrepancy import plot_discrepancy
 
@@ -68,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
         return 1
     t0 = time.perf_counter()
     fitter = EffectFitter(msets, load_preset(args.track_preset))
-    report = diagnose(fitter, directions=fitter.directions, baseline=ModelConfig(n_sleepers=args.n_sleepers),
+    report = diagnose(fitter, directions=fitter.directions, baseline=ModelSpec.baseline(n_sleepers=args.n_sleepers),
                       threshold=args.threshold,
                       progress=lambda m: print(f"[{time.perf_counter() - t0:6.1f} s] {m}", flush=True))
     text = report.to_text()

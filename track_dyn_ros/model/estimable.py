@@ -1,0 +1,90 @@
+"""The one registry of estimable track parameters.
+
+Each :class:`EstimableParameter` says everything the rest of the package needs about a parameter
+that a fit may estimate: its flat name (the preset / message name, e.g.
+``pad_stiffness_vertical``), the component and field of :class:`~track_dyn_ros.model.parameters.
+TrackParameters` it lives in, the direction whose response it mainly governs, its SI unit (as in
+the ``TrackEstimate`` message), plausibility bounds, and labels for tables and plots. Fits,
+messages, plots, scenarios and CLI tables read this registry; a new estimable parameter is one
+entry here plus the component field it names (docs/architecture.md walks through one).
+
+This module is deliberately light (no numpy, no scipy) so that io and the CLI can import it.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["EstimableParameter", "ESTIMABLE", "ESTIMABLE_BY_NAME", "estimable", "unit_suffix"]
+
+
+@dataclass(frozen=True)
+class EstimableParameter:
+    """One estimable parameter.
+
+    name: flat name (also the TrackEstimate message field); component, field: where it lives in
+    TrackParameters (``getattr(track.<component>, <field>)``); direction: the response it mainly
+    governs ('vertical' or 'lateral'); unit: SI unit string of the message; bounds: (low, high)
+    plausibility range, SI (not a prior); symbol: short plot symbol; plot_scale, plot_unit: the
+    factor and unit used for display (e.g. 1e-6 and 'MN/m'); description: words for tables.
+    """
+
+    name: str
+    component: str
+    field: str
+    direction: str
+    unit: str
+    bounds: tuple[float, float]
+    symbol: str
+    plot_scale: float
+    plot_unit: str
+    description: str
+
+    @property
+    def message_field(self) -> str:
+        """The field of track_dyn_msgs/TrackEstimate holding it."""
+        return self.name
+
+    @property
+    def json_key(self) -> str:
+        """The key of the estimate's JSON: the name with its unit, e.g. 'pad_stiffness_vertical_n_per_m'."""
+        return unit_suffix(self.name)
+
+
+_UNIT_SUFFIX = {"N/m": "n_per_m", "N/m^2": "n_per_m2", "N s/m^2": "n_s_per_m2", "1": "dimensionless"}
+
+
+def _entries() -> tuple[EstimableParameter, ...]:
+    # Pads from very soft (5 MN/m) to very stiff (5 GN/m) studded pads; loss factors 0.01-1.5 (the
+    # model requires < 2); ballast per metre of sleeper from a nearly hanging sleeper to frozen ballast.
+    out = []
+    for d, short in (("vertical", "v"), ("lateral", "l")):
+        out += [
+            EstimableParameter(f"pad_stiffness_{d}", "pad", f"stiffness_{d}", d, "N/m",
+                               (5e6, 5e9) if d == "vertical" else (1e6, 2e9), f"k_pad,{short}", 1e-6,
+                               "MN/m", f"pad stiffness, {d} (per rail seat)"),
+            EstimableParameter(f"pad_loss_factor_{d}", "pad", f"loss_factor_{d}", d, "1", (0.01, 1.5),
+                               f"η_pad,{short}", 1.0, "", f"pad loss factor, {d}"),
+            EstimableParameter(f"ballast_stiffness_{d}", "ballast", f"stiffness_{d}", d, "N/m^2", (1e6, 2e9),
+                               f"k_b,{short}", 1e-6, "MN/m²", f"ballast stiffness, {d} (per m of sleeper)"),
+            EstimableParameter(f"ballast_damping_{d}", "ballast", f"damping_{d}", d, "N s/m^2", (1e2, 5e6),
+                               f"c_b,{short}", 1e-3, "kN s/m²", f"ballast damping, {d} (per m of sleeper)"),
+        ]
+    return tuple(out)
+
+
+#: The estimable parameters, in the fixed order of fits (vertical block first).
+ESTIMABLE: tuple[EstimableParameter, ...] = _entries()
+ESTIMABLE_BY_NAME: dict[str, EstimableParameter] = {p.name: p for p in ESTIMABLE}
+
+
+def estimable(name: str) -> EstimableParameter:
+    """The registry entry of ``name``; ValueError naming the known ones otherwise."""
+    try:
+        return ESTIMABLE_BY_NAME[name]
+    except KeyError:
+        raise ValueError(f"unknown estimable parameter {name!r}; known: {list(ESTIMABLE_BY_NAME)}") from None
+
+
+def unit_suffix(name: str) -> str:
+    """'pad_stiffness_vertical' -> 'pad_stiffness_vertical_n_per_m' (the unit in the name)."""
+    return f"{name}_{_UNIT_SUFFIX[estimable(name).unit]}"

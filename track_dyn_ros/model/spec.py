@@ -1,0 +1,186 @@
+"""The one model specification: which coupled track model is built from a parameter set.
+
+A :class:`ModelSpec` names the rail kind and its mesh, the sleeper kind (both registered
+factories, :mod:`track_dyn_ros.model.kinds`), the pad spring layout across the foot and the lines
+of springs along the rail, the number of supports and of waves in the residue sum (Eq. 15), and
+the model extensions ("effects", :mod:`track_dyn_ros.model.effects`) switched on, with their own
+parameter values. Fits, the discrepancy workflow, ``track-dyn reproduce``, the node's
+``model_variant`` parameter and :meth:`TrackModel.from_preset` all speak it.
+
+    spec = ModelSpec(rail="beam", sleeper="mass", pad_config="one")
+    model = spec.model(load_preset("track_a"), "vertical")            # a TrackModel
+    ModelSpec.parse("fe_rail/mass_sleeper/one_pad_springs")           # the variant grammar
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any, Mapping
+
+from track_dyn_ros.model.kinds import rail_kind, sleeper_kind
+from track_dyn_ros.model.parameters import TrackParameters
+from track_dyn_ros.model.waveguide import DEFAULT_N_WAVES
+
+__all__ = ["ModelSpec", "BaselineSpec", "PAD_CONFIGURATIONS"]
+
+#: Pad layouts across the foot (§4.3): see section.pad_spring_layout.
+PAD_CONFIGURATIONS = ("one", "three", "three_edges", "all")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ModelSpec:
+    """Which coupled track model (frozen; compare and hash it).
+
+    rail: registered rail kind ('fe': 2.5D FE, §2.2, of ``mesh``; 'beam': Timoshenko, §4.2);
+    sleeper: registered sleeper kind ('flexible', §2.4; 'mass', §4.1); pad_config: spring layout
+    across the foot ('three', 'one', 'three_edges', 'all'); pad_lines: lines of springs along the
+    rail; n_sleepers: supports modelled (None: the parameters' n_sleepers, 131 for the presets);
+    n_waves: waves in the residue sum (None: all); effects: names of model extensions switched on
+    (in order); effect_values: their own parameters, ((name, value), ...) — missing ones take the
+    effect's start value.
+    """
+
+    rail: str = "fe"
+    sleeper: str = "flexible"
+    mesh: str = "mesh1"
+    pad_config: str = "three"
+    pad_lines: int = 1
+    n_sleepers: int | None = None
+    n_waves: int | None = DEFAULT_N_WAVES
+    effects: tuple[str, ...] = ()
+    effect_values: tuple[tuple[str, float], ...] = ()
+
+    def __post_init__(self) -> None:
+        rail_kind(self.rail)          # ValueError naming 'rail' and the registered kinds
+        sleeper_kind(self.sleeper)
+        if self.pad_config not in PAD_CONFIGURATIONS:
+            raise ValueError(f"pad_config: one of {PAD_CONFIGURATIONS}, got {self.pad_config!r}")
+        if not isinstance(self.pad_lines, int) or self.pad_lines < 1:
+            raise ValueError(f"pad_lines: an integer >= 1 (got {self.pad_lines!r})")
+        if self.n_sleepers is not None and self.n_sleepers < 3:
+            raise ValueError(f"n_sleepers: at least 3 (got {self.n_sleepers})")
+        if self.n_waves is not None and self.n_waves < 1:
+            raise ValueError(f"n_waves: at least 1 or None for all (got {self.n_waves})")
+        object.__setattr__(self, "effects", tuple(self.effects))
+        object.__setattr__(self, "effect_values",
+                           tuple(sorted((str(k), float(v)) for k, v in dict(self.effect_values).items())))
+
+    # ---------------------------------------------------------------------------- construction
+    @staticmethod
+    def baseline(**fields: Any) -> "ModelSpec":
+        """The simplest model of the paper's family (the discrepancy workflow's baseline):
+        Timoshenko beam rail, rigid mass sleepers, one pad spring; ``fields`` override."""
+        return BaselineSpec(**fields)
+
+    @classmethod
+    def parse(cls, variant: str, **fields: Any) -> "ModelSpec":
+        """A spec from a variant name: tokens separated by '/' or '+' among 'flexible_sleeper',
+        'mass_sleeper' (any '<kind>_sleeper'), 'fe_rail', 'beam_rail' (any '<kind>_rail'),
+        '<layout>_pad_springs' (optionally '_x<lines>'), '<n>_pad_lines'; e.g. 'flexible_sleeper'
+        (the default model) or 'fe_rail/mass_sleeper/one_pad_springs'. ``fields`` override."""
+        spec: dict[str, Any] = {}
+        for token in filter(None, (t.strip().lower() for t in str(variant).replace("+", "/").split("/"))):
+            if token.endswith("_pad_springs") or "_pad_springs_x" in token:
+                layout, _, lines = token.partition("_pad_springs")
+                spec["pad_config"] = layout
+                if lines.startswith("_x"):
+                    spec["pad_lines"] = int(lines[2:])
+            elif token.endswith("_pad_lines"):
+                spec["pad_lines"] = int(token[: -len("_pad_lines")])
+            elif token.endswith("_sleeper"):
+                spec["sleeper"] = token[: -len("_sleeper")]
+            elif token.endswith("_rail"):
+                spec["rail"] = token[: -len("_rail")]
+            else:
+                raise ValueError(f"model_variant: unknown token {token!r} in {variant!r}")
+        unknown = set(fields) - {f for f in cls.__dataclass_fields__}
+        if unknown:
+            raise ValueError(f"model: unknown field(s) {sorted(unknown)} (ModelSpec has "
+                             f"{sorted(cls.__dataclass_fields__)})")
+        spec.update(fields)
+        try:
+            return cls(**spec)
+        except ValueError as err:
+            raise ValueError(f"model_variant {variant!r}: {err}") from None
+
+    # ---------------------------------------------------------------------------- names
+    @property
+    def variant(self) -> str:
+        """Short name, e.g. 'fe_rail/flexible_sleeper/three_pad_springs' (parse() reads it back)."""
+        lines = f"_x{self.pad_lines}" if self.pad_lines > 1 else ""
+        return f"{self.rail}_rail/{self.sleeper}_sleeper/{self.pad_config}_pad_springs{lines}"
+
+    def describe(self) -> str:
+        """E.g. "beam rail, mass sleepers, pad 'one' + hanging_sleepers"."""
+        base = f"{self.rail} rail, {self.sleeper} sleepers, pad '{self.pad_config}'"
+        return base + (f" + {', '.join(self.effects)}" if self.effects else "")
+
+    # ---------------------------------------------------------------------------- effects
+    def with_effect(self, name: str) -> "ModelSpec":
+        """This spec with the registered effect ``name`` switched on (its configure step applied)."""
+        from track_dyn_ros.model.effects import effect
+        configured = effect(name).configure(self)
+        return replace(configured, effects=tuple(self.effects) + (name,))
+
+    def without_effects(self) -> "ModelSpec":
+        return replace(self, effects=(), effect_values=())
+
+    def extra_parameters(self) -> tuple:
+        """The effects' own parameters (ExtraParameter), in the order of the effects."""
+        from track_dyn_ros.model.effects import effect
+        return tuple(p for name in self.effects for p in effect(name).parameters)
+
+    def with_values(self, values: Mapping[str, float]) -> "ModelSpec":
+        """This spec with effect parameter values taken from ``values`` (other keys ignored)."""
+        names = {p.name for p in self.extra_parameters()}
+        return replace(self, effect_values={**dict(self.effect_values),
+                                            **{k: float(v) for k, v in values.items() if k in names}})
+
+    def values(self) -> dict[str, float]:
+        """Every effect parameter's value (the start value where none is set)."""
+        out = {p.name: p.start for p in self.extra_parameters()}
+        out.update(dict(self.effect_values))
+        return out
+
+    # ---------------------------------------------------------------------------- building
+    def template(self, params: TrackParameters, direction: str):
+        """The track model of ``params`` without effects (its fixed properties matter; pads and
+        ballast are replaced per trial by :meth:`build`)."""
+        from track_dyn_ros.model.track import TrackModel
+        return TrackModel.from_parameters(params, direction, rail=self.rail, sleeper=self.sleeper,
+                                          mesh=self.mesh, pad_config=self.pad_config,
+                                          pad_lines=self.pad_lines, n_sleepers=self.n_sleepers,
+                                          n_waves=self.n_waves)
+
+    def supports(self, template, params: TrackParameters) -> list:
+        """The supports of ``template`` with the pads and sleepers (on their ballast) of ``params``."""
+        from track_dyn_ros.model.track import Support, pad_from_parameters
+        pad = pad_from_parameters(params)
+        sleeper = sleeper_kind(self.sleeper).build(params.sleeper, params.ballast)
+        return [Support(s.position, pad, sleeper) for s in template.supports]
+
+    def build(self, template, params: TrackParameters, values: Mapping[str, float] | None = None):
+        """``template`` with the pads and ballast of ``params`` and the effects applied (effect
+        parameters from ``values``, else this spec's, else their start values)."""
+        from track_dyn_ros.model.effects import effect
+        model = template.with_supports(self.supports(template, params))
+        if self.effects:
+            current = {**self.values(), **dict(values or {})}
+            for name in self.effects:
+                e = effect(name)
+                if e.modify is not None:
+                    model = e.modify(model, params, current)
+        return model
+
+    def model(self, params: TrackParameters, direction: str, values: Mapping[str, float] | None = None):
+        """The TrackModel of this spec for ``params`` and ``direction``."""
+        return self.build(self.template(params, direction), params, values)
+
+
+@dataclass(frozen=True, kw_only=True)
+class BaselineSpec(ModelSpec):
+    """A :class:`ModelSpec` whose defaults are the discrepancy workflow's baseline (beam rail, mass
+    sleepers, one pad spring) instead of the paper's full model."""
+
+    rail: str = "beam"
+    sleeper: str = "mass"
+    pad_config: str = "one"
