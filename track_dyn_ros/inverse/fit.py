@@ -40,7 +40,6 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.stats import qmc
 
 from track_dyn_ros.model.decay import DEFAULT_BAND_RANGE_HZ
 from track_dyn_ros.model.measurement import FrequencyResponse, MeasurementSet
@@ -331,6 +330,7 @@ def _restrict(mset: MeasurementSet, idx: np.ndarray) -> MeasurementSet:
 
 
 def _sobol(p: int, n: int, seed: int) -> np.ndarray:
+    from scipy.stats import qmc          # only the global stage needs it (keeps imports light)
     m = max(1, int(math.ceil(math.log2(max(n, 2)))))
     return qmc.Sobol(d=p, scramble=True, seed=seed).random_base2(m)
 
@@ -478,12 +478,41 @@ def fit_track(measurements: Sequence[MeasurementSet], base: TrackParameters, *,
     values of free parameters (default: ``base``'s). multistart: local fits in the global stage
     (0: no global stage, refine from the start directly). progress: called with FitProgress
     reports. Returns a TrackEstimate; raises FitError if nothing can be fitted.
+
+    The stages: :func:`define_problem` -> :func:`prepare_forwards` (data and forward models) ->
+    :func:`optimise` (global and refinement stages) -> :func:`quantify_uncertainty` ->
+    :func:`assemble_estimate`.
     """
-    t0 = time.perf_counter()
     weights = weights or FitWeights()
     model = model or ModelSpec()
     options = options or FitOptions()
-    run = _Run(started=t0, progress=progress)
+    run = _Run(started=time.perf_counter(), progress=progress)
+    problem = define_problem(measurements, base, free=free, fixed=fixed, start=start, options=options)
+    prepare_forwards(problem, model, options, run)
+    current, converged, final = optimise(problem, options, weights, multistart, run)
+    unc, boot = quantify_uncertainty(final, current, problem, options, run)
+    return assemble_estimate(problem, model, options, run, final, current, converged, unc, boot)
+
+
+@dataclass(frozen=True)
+class FitProblem:
+    """What is fitted: the sets, their directions and sleeper spacing, the base parameters (with
+    the fixed values and the start values of the free ones), the free names, every start value,
+    and the parameter space."""
+
+    measurements: tuple[MeasurementSet, ...]
+    directions: tuple[str, ...]
+    spacing: float
+    base: TrackParameters
+    names: tuple[str, ...]
+    start_values: dict[str, float]
+    space: ParameterSpace
+
+
+def define_problem(measurements: Sequence[MeasurementSet], base: TrackParameters, *,
+                   free: Sequence[str] | None, fixed: Mapping[str, float] | None,
+                   start: Mapping[str, float] | None, options: FitOptions) -> FitProblem:
+    """Check the inputs and set up the free parameters (stage 0 of :func:`fit_track`)."""
     msets = list(measurements)
     if not msets:
         raise FitError("measurements: need at least one measurement set")
@@ -522,18 +551,25 @@ def fit_track(measurements: Sequence[MeasurementSet], base: TrackParameters, *,
         raise FitError(str(err)) from None
     # the base carries the start values of the free parameters (x = 0)
     base = base.replace(**{n: start_values[n] for n in names})
+    return FitProblem(tuple(msets), directions, spacing, base, names, start_values, space)
 
-    # data ------------------------------------------------------------------------------------------
-    run.report(f"preparing {len(msets)} measurement set(s)")
+
+def _where(m: MeasurementSet) -> str:
+    if abs(abs(m.excitation_offset_m) - m.sleeper_spacing_m / 2) < 1e-3:
+        return "mid-span"
+    return "above a sleeper" if abs(m.excitation_offset_m) < 1e-3 else f"offset {m.excitation_offset_m:g} m"
+
+
+def prepare_forwards(problem: FitProblem, model: ModelSpec, options: FitOptions, run: "_Run") -> None:
+    """Reduce the data and build the forward models of each direction, full and cheap (stage 1)."""
+    run.report(f"preparing {len(problem.measurements)} measurement set(s)")
     prep_opts = dict(band_range_hz=options.band_range_hz, level_floor_db=options.level_floor_db,
                      min_coherence=options.min_coherence, position_scatter=options.position_scatter)
-    full_sets: dict[str, list[PreparedSet]] = {d: [] for d in directions}
-    cheap_sets: dict[str, list[PreparedSet]] = {d: [] for d in directions}
-    for i, m in enumerate(msets):
+    full_sets: dict[str, list[PreparedSet]] = {d: [] for d in problem.directions}
+    cheap_sets: dict[str, list[PreparedSet]] = {d: [] for d in problem.directions}
+    for i, m in enumerate(problem.measurements):
         d = m.direction.value
-        where = ("mid-span" if abs(abs(m.excitation_offset_m) - m.sleeper_spacing_m / 2) < 1e-3 else
-                 "above a sleeper" if abs(m.excitation_offset_m) < 1e-3 else f"offset {m.excitation_offset_m:g} m")
-        label = f"[{i}] {d}, {where}"
+        label = f"[{i}] {d}, {_where(m)}"
         try:
             ps = prepare_measurement_set(m, label=label, points_per_decade=options.points_per_decade, **prep_opts)
         except ValueError as err:
@@ -543,87 +579,100 @@ def fit_track(measurements: Sequence[MeasurementSet], base: TrackParameters, *,
         cheap_sets[d].append(prepare_measurement_set(_restrict(m, idx), label=label,
                                                      points_per_decade=options.global_points_per_decade,
                                                      **prep_opts))
-    for d in directions:
+    base = problem.base
+    for d in problem.directions:
         grids = {s.frequency_hz.tobytes() for s in full_sets[d]}
         parent = full_sets[d][0].frequency_hz if len(grids) == 1 else None
         run.forwards_full[d] = DirectionForward(base, d, model, full_sets[d])
-        n_cheap = options.global_n_sleepers
         full_n = model.n_sleepers or base.n_sleepers
-        cheap_spec = replace(model, n_sleepers=min(n_cheap, full_n), rail=options.global_rail or model.rail)
+        cheap_spec = replace(model, n_sleepers=min(options.global_n_sleepers, full_n),
+                             rail=options.global_rail or model.rail)
         with_decay = [s for s in cheap_sets[d] if s.n_bands]
         run.forwards_cheap[d] = DirectionForward(base, d, cheap_spec, with_decay or cheap_sets[d],
                                                  frequency_subset_of=parent if cheap_spec.rail == model.rail else None)
+
+
+def _evaluation_reporter(run: "_Run", every: int = 10) -> Callable[[], None]:
+    count = {"n": 0}
+
+    def tick() -> None:
+        count["n"] += 1
+        if count["n"] % every == 0:
+            run.report(f"{count['n']} objective evaluations")
+    return tick
+
+
+def _blocks(names: tuple[str, ...], directions: tuple[str, ...]) -> list[tuple[str, list[str]]]:
+    """Parameters grouped by the direction they mainly act in (fitted on that direction's data)."""
+    blocks = [(d, [n for n in names if PARAMETER_DIRECTION[n] == d]) for d in directions]
+    orphans = [n for n in names if PARAMETER_DIRECTION[n] not in directions]
+    if orphans:
+        blocks[0] = (blocks[0][0], blocks[0][1] + orphans)
+    return [(d, [n for n in names if n in b]) for d, b in blocks if b]
+
+
+def optimise(problem: FitProblem, options: FitOptions, weights: FitWeights, multistart: int,
+             run: "_Run") -> tuple[np.ndarray, bool, Objective]:
+    """The staged optimiser (stage 2): per block a global stage with the cheap model and a
+    refinement with the full model, then (two directions) a joint refinement. Returns the log
+    parameters, whether every refinement converged, and the final objective (all free parameters
+    on all data)."""
+    space, names, base = problem.space, problem.names, problem.base
     step = options.finite_difference_step
     current = np.zeros(space.size)                         # x of every free parameter
     extra: dict[str, float] = {}
     converged = True
-    res_final = None
     last_objective: Objective | None = None
-
-    def evaluation_reporter(every: int = 10):
-        count = {"n": 0}
-
-        def tick():
-            count["n"] += 1
-            if count["n"] % every == 0:
-                run.report(f"{count['n']} objective evaluations")
-        return tick
-
-    if space.size:
-        # blocks: parameters grouped by the direction they mainly act in, on that direction's data
-        blocks = []
-        for d in directions:
-            own = [n for n in names if PARAMETER_DIRECTION[n] == d]
-            blocks.append((d, own))
-        orphans = [n for n in names if PARAMETER_DIRECTION[n] not in directions]
-        if orphans:
-            blocks[0] = (blocks[0][0], blocks[0][1] + orphans)
-        blocks = [(d, b) for d, b in blocks if b]
-        for k, (d, block_names) in enumerate(blocks):
-            block_names = [n for n in names if n in block_names]
-            sub = space.subspace(block_names)
-            idx = [names.index(n) for n in block_names]
-            block_base = space.apply(base, current)
-            # the subspace reference is the start; express the current values in it
-            x_block = sub.to_x({n: space.as_dict(current)[n] for n in block_names})
-            if multistart > 0:
-                run.stage = "global"
-                run.report(f"global stage for {', '.join(block_names)} on the {d} data")
-                cheap = Objective(sub, block_base, {d: run.forwards_cheap[d]}, weights, step=step,
-                                   on_evaluation=evaluation_reporter(25))
-                x_block = _global_stage(cheap, x_block, options, multistart, run, options.seed + k)
-            run.stage = "refine"
-            run.report(f"refining {', '.join(block_names)} with the full model on the {d} data")
-            obj = Objective(sub, block_base, {d: run.forwards_full[d]}, weights, extra=extra, step=step,
-                             on_evaluation=evaluation_reporter())
-            x_block, ok, res_final = _refine(obj, x_block, options, weights, run, f"{d}: ")
-            converged = converged and ok
-            extra.update(obj.extra_dict())
-            last_objective = obj
-            values = sub.as_dict(x_block)
-            current[idx] = space.to_x({**space.as_dict(current), **values})[idx]
-            run.record(stage="refine", direction=d, names=block_names, converged=ok, cost=float(res_final.cost),
-                       x=values, extra_error_db=obj.extra_dict())
+    for k, (d, block_names) in enumerate(_blocks(names, problem.directions) if space.size else []):
+        sub = space.subspace(block_names)
+        idx = [names.index(n) for n in block_names]
+        block_base = space.apply(base, current)
+        # the subspace reference is the start; express the current values in it
+        x_block = sub.to_x({n: space.as_dict(current)[n] for n in block_names})
+        if multistart > 0:
+            run.stage = "global"
+            run.report(f"global stage for {', '.join(block_names)} on the {d} data")
+            cheap = Objective(sub, block_base, {d: run.forwards_cheap[d]}, weights, step=step,
+                              on_evaluation=_evaluation_reporter(run, 25))
+            x_block = _global_stage(cheap, x_block, options, multistart, run, options.seed + k)
+        run.stage = "refine"
+        run.report(f"refining {', '.join(block_names)} with the full model on the {d} data")
+        obj = Objective(sub, block_base, {d: run.forwards_full[d]}, weights, extra=extra, step=step,
+                        on_evaluation=_evaluation_reporter(run))
+        x_block, ok, res = _refine(obj, x_block, options, weights, run, f"{d}: ")
+        converged = converged and ok
+        extra.update(obj.extra_dict())
+        last_objective = obj
+        values = sub.as_dict(x_block)
+        current[idx] = space.to_x({**space.as_dict(current), **values})[idx]
+        run.record(stage="refine", direction=d, names=block_names, converged=ok, cost=float(res.cost),
+                   x=values, extra_error_db=obj.extra_dict())
     # the final objective: all free parameters on all data
-    joint_needed = space.size > 0 and len(directions) > 1
+    joint_needed = space.size > 0 and len(problem.directions) > 1
     run.stage = "joint" if joint_needed else "uncertainty"
     if last_objective is not None and not joint_needed and last_objective.space.names == space.names:
         final = last_objective            # one block with everything: its memo holds the Jacobian
     else:
         final = Objective(space, base, run.forwards_full, weights, extra=extra, step=step,
-                           on_evaluation=evaluation_reporter())
+                          on_evaluation=_evaluation_reporter(run))
     if joint_needed:
         run.report("joint refinement of all free parameters on all data")
-        current, ok, res_final = _refine(final, current, options, weights, run, "joint: ")
+        current, ok, res = _refine(final, current, options, weights, run, "joint: ")
         converged = converged and ok
-        run.record(stage="joint", names=list(names), converged=ok, cost=float(res_final.cost),
+        run.record(stage="joint", names=list(names), converged=ok, cost=float(res.cost),
                    x=space.as_dict(current), extra_error_db=final.extra_dict())
+    return current, converged, final
 
-    # uncertainty -------------------------------------------------------------------------------------
+
+def quantify_uncertainty(final: Objective, current: np.ndarray, problem: FitProblem, options: FitOptions,
+                         run: "_Run"):
+    """Intervals from the Jacobian, checked along the profile traces, and the optional residual
+    bootstrap (stage 3). Returns (uncertainty or None, bootstrap samples or None)."""
+    space, names = problem.space, problem.names
     run.stage = "uncertainty"
     run.report("uncertainty from the Jacobian")
-    _, predictions = final.evaluate(current)
     e = final.fun(current)
+    unc = None
     if space.size:
         jac = final.jac(current)
         unc = assess(current, e, jac, final.groups, names, x_lower=space.x_lower, x_upper=space.x_upper,
@@ -632,50 +681,54 @@ def fit_track(measurements: Sequence[MeasurementSet], base: TrackParameters, *,
             run.report("checking the intervals along the profile traces")
             unc, _ = profile_check(unc, current, jac, final.cost, names, x_lower=space.x_lower,
                                    x_upper=space.x_upper, max_relative_error=options.max_relative_error)
-    else:
-        unc = None
     boot = None
     if space.size and options.bootstrap > 0:
         run.stage = "bootstrap"
         boot = _bootstrap(final, current, options, run)
+    return unc, boot
 
-    # the estimate -----------------------------------------------------------------------------------
+
+def _parameter_estimates(problem: FitProblem, track: TrackParameters, current: np.ndarray, unc,
+                         boot) -> dict[str, ParameterEstimate]:
+    space, names = problem.space, problem.names
     values = space.as_dict(current)
-    track = base.replace(**values) if values else base
     params: dict[str, ParameterEstimate] = {}
     for n in ESTIMABLE_PARAMETERS:
         unit = PARAMETER_UNITS[n]
-        if n in names:
-            j = names.index(n)
-            v = values[n]
-            # the larger of the Jacobian's standard error and the checked interval's half-width / t
-            widest = max(current[j] - unc.interval_log[j, 0], unc.interval_log[j, 1] - current[j])
-            se_log = max(float(unc.standard_error_log[j]), float(widest) / unc.t_quantile)
-            lo, hi = (float(v * math.exp(t)) if math.isfinite(t) else (0.0 if t < 0 else math.inf)
-                      for t in unc.interval_log[j] - current[j])
-            b_int = None
-            if boot is not None and len(boot):
-                q = np.percentile(boot[:, j], [2.5, 97.5])
-                b_int = (float(space.reference[j] * math.exp(q[0])), float(space.reference[j] * math.exp(q[1])))
-            params[n] = ParameterEstimate(name=n, unit=unit, value=float(v), standard_error=float(v * se_log),
-                                          relative_standard_error=se_log, interval_95=(lo, hi), fixed=False,
-                                          identifiable=bool(unc.identifiable[j]), start=float(start_values[n]),
-                                          reason=unc.reasons[j], bootstrap_interval_95=b_int)
-        else:
+        if n not in names:
             v = float(getattr(track, n))
             params[n] = ParameterEstimate(name=n, unit=unit, value=v, standard_error=float("nan"),
                                           relative_standard_error=float("nan"), interval_95=(v, v), fixed=True,
                                           identifiable=True, start=v, reason="fixed")
-    residual_sets = []
+            continue
+        j = names.index(n)
+        v = values[n]
+        # the larger of the Jacobian's standard error and the checked interval's half-width / t
+        widest = max(current[j] - unc.interval_log[j, 0], unc.interval_log[j, 1] - current[j])
+        se_log = max(float(unc.standard_error_log[j]), float(widest) / unc.t_quantile)
+        lo, hi = (float(v * math.exp(t)) if math.isfinite(t) else (0.0 if t < 0 else math.inf)
+                  for t in unc.interval_log[j] - current[j])
+        b_int = None
+        if boot is not None and len(boot):
+            q = np.percentile(boot[:, j], [2.5, 97.5])
+            b_int = (float(space.reference[j] * math.exp(q[0])), float(space.reference[j] * math.exp(q[1])))
+        params[n] = ParameterEstimate(name=n, unit=unit, value=float(v), standard_error=float(v * se_log),
+                                      relative_standard_error=se_log, interval_95=(lo, hi), fixed=False,
+                                      identifiable=bool(unc.identifiable[j]), start=float(problem.start_values[n]),
+                                      reason=unc.reasons[j], bootstrap_interval_95=b_int)
+    return params
+
+
+def _set_residuals(problem: FitProblem, run: "_Run", final: Objective, predictions):
+    """Residuals per set, and their summaries overall and per direction."""
     sigma = final.sigma
-    offset = 0
-    seg_offsets = {}
+    seg_offsets, offset = {}, 0
     for d, k, q, n in final.segments:
         seg_offsets[(d, k, q)] = (offset, n)
         offset += n
-    all_decay, all_mob = [], []
-    by_dir: dict[str, tuple[list, list]] = {d: ([], []) for d in directions}
-    for d in directions:
+    residual_sets, all_decay, all_mob = [], [], []
+    by_dir: dict[str, tuple[list, list]] = {d: ([], []) for d in problem.directions}
+    for d in problem.directions:
         for k, s in enumerate(run.forwards_full[d].sets):
             p = predictions[d][k]
             dec_sig = np.full(s.n_bands, np.nan)
@@ -696,38 +749,55 @@ def fit_track(measurements: Sequence[MeasurementSet], base: TrackParameters, *,
                 positions_used=s.positions_used, frequency_hz=s.frequency_hz[m],
                 mobility_measured_db=s.mobility_level_db[m], mobility_model_db=p.mobility_level_db[m],
                 mobility_residual_db=mres, mobility_sigma_db=mob_sig))
-            all_decay.append(dres)
-            all_mob.append(mres)
-            by_dir[d][0].append(dres)
-            by_dir[d][1].append(mres)
+            for bucket, r in ((all_decay, dres), (all_mob, mres), (by_dir[d][0], dres), (by_dir[d][1], mres)):
+                bucket.append(r)
     summary = FitSummary.of(np.concatenate(all_decay), np.concatenate(all_mob))
     summary_by_direction = {d: FitSummary.of(np.concatenate(v[0]), np.concatenate(v[1])) for d, v in by_dir.items()}
+    return tuple(residual_sets), summary, summary_by_direction
+
+
+def _status(problem: FitProblem, params, converged: bool, options: FitOptions, cost: float) -> str:
+    names = problem.names
     not_ident = [n for n in names if not params[n].identifiable]
-    if not space.size:
+    if not problem.space.size:
         status = "no free parameters: residuals of the given parameters"
     elif not converged:
         status = (f"the fit did not converge within {options.max_evaluations} evaluations per round "
-                  f"(best cost {final.cost(current):.4g})")
+                  f"(best cost {cost:.4g})")
     else:
         status = "converged"
     if not_ident:
         status += "; not identifiable from these data: " + "; ".join(f"{n} ({params[n].reason})" for n in not_ident)
-    elif space.size:
+    elif problem.space.size:
         status += "; all free parameters identifiable"
+    return status
+
+
+def assemble_estimate(problem: FitProblem, model: ModelSpec, options: FitOptions, run: "_Run", final: Objective,
+                      current: np.ndarray, converged: bool, unc, boot) -> TrackEstimate:
+    """The TrackEstimate: parameters with their uncertainty, residuals, summaries, status (stage 4)."""
+    _, predictions = final.evaluate(current)
+    values = problem.space.as_dict(current)
+    track = problem.base.replace(**values) if values else problem.base
+    params = _parameter_estimates(problem, track, current, unc, boot)
+    residual_sets, summary, summary_by_direction = _set_residuals(problem, run, final, predictions)
+    cost = final.cost(current)
+    status = _status(problem, params, converged, options, cost)
     rho = {} if unc is None else {k: float(v) for k, v in zip(final.keys, unc.rho)}
     fw0 = next(iter(run.forwards_full.values()))
     estimate = TrackEstimate(
-        parameters=params, free=names,
+        parameters=params, free=problem.names,
         correlation=np.zeros((0, 0)) if unc is None else unc.correlation,
         covariance_log=np.zeros((0, 0)) if unc is None else unc.covariance_log,
-        residuals=tuple(residual_sets), summary=summary, summary_by_direction=summary_by_direction, track=track,
-        directions=directions, converged=bool(converged), status=status, cost=final.cost(current),
-        n_evaluations=run.n_full(), n_evaluations_global=run.n_cheap(), wall_time_s=time.perf_counter() - t0,
+        residuals=residual_sets, summary=summary, summary_by_direction=summary_by_direction, track=track,
+        directions=problem.directions, converged=bool(converged), status=status, cost=cost,
+        n_evaluations=run.n_full(), n_evaluations_global=run.n_cheap(),
+        wall_time_s=time.perf_counter() - run.started,
         model_description=fw0.template.description, model_variant=model.variant,
         effects_included=model.effects, extra_error_db=final.extra_dict(), residual_correlation=rho,
         dof=float("nan") if unc is None else unc.dof,
-        uncertainty_method="jacobian+bootstrap" if boot is not None else "jacobian", sleeper_spacing_m=spacing,
+        uncertainty_method="jacobian+bootstrap" if boot is not None else "jacobian", sleeper_spacing_m=problem.spacing,
         stages=tuple(run.stages))
     run.stage = "done"
-    run.report(status, final.cost(current))
+    run.report(status, cost)
     return estimate

@@ -28,7 +28,7 @@ from track_dyn_ros.model.measurement import MeasurementSet
 from track_dyn_ros.model.parameters import TrackParameters, load_preset
 
 from track_dyn_ros.inverse.fit import FitOptions, FitProgress, FitWeights, fit_track
-from track_dyn_ros.inverse.forward import ModelSpec
+from track_dyn_ros.model.spec import ModelSpec
 
 __all__ = ["fit_configuration", "model_spec_from_variant", "make_estimator", "logging_progress"]
 
@@ -41,32 +41,9 @@ def _fields(cls) -> set[str]:
 
 
 def model_spec_from_variant(variant: str, **overrides: Any) -> ModelSpec:
-    """A ModelSpec from a model-variant name: tokens separated by '/' or '+' among
-    'flexible_sleeper', 'mass_sleeper', 'fe_rail', 'beam_rail', '<layout>_pad_springs' (layout
-    'three', 'one', 'three_edges', 'all'), '<n>_pad_lines'; e.g. 'flexible_sleeper' (the default
-    model) or 'fe_rail/mass_sleeper/one_pad_springs'. ``overrides``: ModelSpec fields."""
-    spec: dict[str, Any] = {}
-    for token in filter(None, (t.strip().lower() for t in str(variant).replace("+", "/").split("/"))):
-        if token in ("flexible_sleeper", "mass_sleeper"):
-            spec["sleeper"] = token.split("_")[0]
-        elif token in ("fe_rail", "beam_rail"):
-            spec["rail"] = token.split("_")[0]
-        elif token.endswith("_pad_springs") or "_pad_springs_x" in token:
-            layout, _, lines = token.partition("_pad_springs")
-            spec["pad_config"] = layout
-            if lines.startswith("_x"):
-                spec["pad_lines"] = int(lines[2:])
-        elif token.endswith("_pad_lines"):
-            spec["pad_lines"] = int(token[: -len("_pad_lines")])
-        else:
-            raise ValueError(f"model_variant: unknown token {token!r} in {variant!r}")
-    unknown = set(overrides) - _fields(ModelSpec)
-    if unknown:
-        raise ValueError(f"model: unknown field(s) {sorted(unknown)} (ModelSpec has {sorted(_fields(ModelSpec))})")
-    spec.update(overrides)
-    if "effects" in spec:
-        spec["effects"] = tuple(spec["effects"])
-    return ModelSpec(**spec)
+    """A ModelSpec from a model-variant name (the grammar of :meth:`ModelSpec.parse`, e.g.
+    'flexible_sleeper' or 'fe_rail/mass_sleeper/one_pad_springs'); ``overrides``: ModelSpec fields."""
+    return ModelSpec.parse(variant, **overrides)
 
 
 def fit_configuration(fit_options: Mapping[str, Any] | None, *, model_variant: str = "flexible_sleeper",

@@ -56,8 +56,8 @@ class ModelSpec:
             raise ValueError(f"pad_config: one of {PAD_CONFIGURATIONS}, got {self.pad_config!r}")
         if not isinstance(self.pad_lines, int) or self.pad_lines < 1:
             raise ValueError(f"pad_lines: an integer >= 1 (got {self.pad_lines!r})")
-        if self.n_sleepers is not None and self.n_sleepers < 3:
-            raise ValueError(f"n_sleepers: at least 3 (got {self.n_sleepers})")
+        if self.n_sleepers is not None and self.n_sleepers < 1:
+            raise ValueError(f"n_sleepers: at least 1 (got {self.n_sleepers})")
         if self.n_waves is not None and self.n_waves < 1:
             raise ValueError(f"n_waves: at least 1 or None for all (got {self.n_waves})")
         object.__setattr__(self, "effects", tuple(self.effects))

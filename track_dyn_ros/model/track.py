@@ -19,10 +19,8 @@ from track_dyn_ros.model.pad import RailPad
 from track_dyn_ros.model.kinds import rail_kind, sleeper_kind
 from track_dyn_ros.model.parameters import TrackParameters, _axis_name, load_preset
 from track_dyn_ros.model.rail import RailModel
+from track_dyn_ros.model.spec import PAD_CONFIGURATIONS, ModelSpec
 from track_dyn_ros.model.waveguide import DEFAULT_N_WAVES, FreeRailWaves, default_frequencies
-
-#: Pad layouts across the foot (§4.3): see section.pad_spring_layout.
-PAD_CONFIGURATIONS = ("one", "three", "three_edges", "all")
 
 
 @dataclass(frozen=True)
@@ -71,31 +69,34 @@ class TrackModel:
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def from_parameters(cls, params: TrackParameters, direction: str = "vertical", *,
-                        rail: str = "fe", sleeper: str = "flexible", mesh: str = "mesh1",
-                        pad_config: str = "three", pad_lines: int = 1,
-                        n_sleepers: int | None = None, n_waves: int | None = DEFAULT_N_WAVES,
-                        pad: RailPad | None = None, positions: Sequence[float] | None = None,
-                        ) -> "TrackModel":
-        """The paper's track: ``n_sleepers`` (default params.n_sleepers) equally spaced supports
-        centred on x = 0 (a sleeper at x = 0 for an odd count), identical pads and sleepers.
-        rail: 'fe' (2.5D FE, ``mesh``) or 'beam' (Timoshenko, §4.2); sleeper: 'flexible' or 'mass'."""
-        rail_model = make_rail(rail, params, mesh=mesh, direction=direction)
+    def from_parameters(cls, params: TrackParameters, direction: str = "vertical", spec: ModelSpec | None = None,
+                        *, pad: RailPad | None = None, positions: Sequence[float] | None = None,
+                        **fields) -> "TrackModel":
+        """The paper's track as ``spec`` says (a :class:`~track_dyn_ros.model.spec.ModelSpec`;
+        ``fields`` are ModelSpec fields overriding it, e.g. ``rail='beam', sleeper='mass'``):
+        ``n_sleepers`` (default params.n_sleepers) equally spaced supports centred on x = 0 (a
+        sleeper at x = 0 for an odd count), identical pads and sleepers. Effects of the spec are
+        not applied here (``spec.model(params, direction)`` does). ``pad`` overrides the pad,
+        ``positions`` the support positions (m)."""
+        spec = replace(spec, **fields) if spec is not None else ModelSpec(**fields)
+        rail_model = make_rail(spec.rail, params, mesh=spec.mesh, direction=direction)
         pad = pad or pad_from_parameters(params)
-        sl = make_sleeper(sleeper, params)
-        n = n_sleepers or params.n_sleepers
+        sl = make_sleeper(spec.sleeper, params)
+        n = spec.n_sleepers or params.n_sleepers
         if positions is None:
             positions = (np.arange(n) - (n - 1) / 2) * params.sleeper_spacing
         supports = tuple(Support(float(x), pad, sl) for x in positions)
-        return cls(rail=rail_model, supports=supports, direction=direction, pad_config=pad_config,
-                   pad_lines=pad_lines, rail_seat_position=params.rail_seat_position,
-                   n_waves=n_waves, sleeper_spacing=params.sleeper_spacing,
-                   description=f"{params.name}: {rail_model.description}, {sleeper} sleepers, "
-                               f"pad '{pad_config}' x{pad_lines}")
+        return cls(rail=rail_model, supports=supports, direction=direction, pad_config=spec.pad_config,
+                   pad_lines=spec.pad_lines, rail_seat_position=params.rail_seat_position,
+                   n_waves=spec.n_waves, sleeper_spacing=params.sleeper_spacing,
+                   description=f"{params.name}: {rail_model.description}, {spec.sleeper} sleepers, "
+                               f"pad '{spec.pad_config}' x{spec.pad_lines}")
 
     @classmethod
-    def from_preset(cls, name: str, direction: str = "vertical", **options) -> "TrackModel":
-        return cls.from_parameters(load_preset(name), direction, **options)
+    def from_preset(cls, name: str, direction: str = "vertical", spec: ModelSpec | None = None,
+                    **fields) -> "TrackModel":
+        """:meth:`from_parameters` of the packaged preset ``name`` ('track_a', 'track_b')."""
+        return cls.from_parameters(load_preset(name), direction, spec, **fields)
 
     def with_supports(self, supports: Sequence[Support]) -> "TrackModel":
         """The same track with another support list (the rail waves stay cached)."""
