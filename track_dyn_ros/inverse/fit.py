@@ -42,6 +42,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from track_dyn_ros.model.decay import DEFAULT_BAND_RANGE_HZ
+from track_dyn_ros.model.direction import Direction
 from track_dyn_ros.model.measurement import FrequencyResponse, MeasurementSet
 from track_dyn_ros.model.parameters import TrackParameters
 
@@ -60,7 +61,7 @@ from track_dyn_ros.inverse.uncertainty import Groups, assess, hat_diagonal, prof
 
 __all__ = ["FitWeights", "FitOptions", "FitProgress", "fit_track", "FitError"]
 
-DIRECTIONS = ("vertical", "lateral")
+DIRECTIONS = tuple(d.value for d in Direction)
 
 
 class FitError(ValueError):

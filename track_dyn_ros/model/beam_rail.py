@@ -46,6 +46,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from track_dyn_ros.model.direction import Direction
 import scipy.sparse as sp
 
 from track_dyn_ros.model.waveguide import WaveguideMatrices
@@ -386,24 +388,27 @@ def timoshenko_rail(section: BeamSectionConstants = RAIL_56E1, *, youngs_modulus
     at the foot corners then restrain torsion through u_z = w + y theta exactly as FE nodes do.
     G = E / (2 (1 + nu)). Torsion uses the lateral loss factor. warping=False drops Gamma.
     """
-    dirs = tuple(str(getattr(d, "value", d)).lower() for d in directions)
-    if not dirs or any(d not in ("vertical", "lateral") for d in dirs) or len(set(dirs)) != len(dirs):
+    try:
+        dirs = tuple(Direction.of(str(getattr(d, "value", d)).lower()) for d in directions)
+    except ValueError:
+        dirs = ()
+    if not dirs or len(set(dirs)) != len(dirs):
         raise ValueError("directions: a non-empty subset of ('vertical', 'lateral')")
     if not -1.0 < poisson_ratio < 0.5:
         raise ValueError("poisson_ratio: must lie in (-1, 0.5)")
     shear_modulus = youngs_modulus / (2.0 * (1.0 + poisson_ratio))
     names: tuple[str, ...] = ()
-    if "vertical" in dirs:
+    if Direction.VERTICAL in dirs:
         names += (DOF_VERTICAL, DOF_VERTICAL_ROTATION)
     gamma = section.warping_constant if warping else 0.0
-    if "lateral" in dirs:
+    if Direction.LATERAL in dirs:
         names += (DOF_LATERAL, DOF_LATERAL_ROTATION, DOF_TWIST)
         if gamma > 0:
             names += (DOF_WARPING,)
     n = len(names)
     strains: list = []
     mass = np.zeros((n, n))
-    if "vertical" in dirs:
+    if Direction.VERTICAL in dirs:
         s, m = _vertical_energy(
             n, names.index(DOF_VERTICAL), names.index(DOF_VERTICAL_ROTATION),
             youngs_modulus=youngs_modulus, shear_modulus=shear_modulus, density=density,
@@ -412,7 +417,7 @@ def timoshenko_rail(section: BeamSectionConstants = RAIL_56E1, *, youngs_modulus
             loss_factor=loss_factor_vertical, rotary_inertia=rotary_inertia)
         strains += s
         mass += m
-    if "lateral" in dirs:
+    if Direction.LATERAL in dirs:
         s, m = _lateral_torsion_energy(
             names, youngs_modulus=youngs_modulus, shear_modulus=shear_modulus, density=density,
             area=section.area, second_moment=section.second_moment_lateral,

@@ -18,6 +18,7 @@ from typing import Callable, Mapping
 
 import numpy as np
 
+from track_dyn_ros.model.direction import Direction
 from track_dyn_ros.model.kinds import sleeper_kind_of
 from track_dyn_ros.model.parameters import TrackParameters
 from track_dyn_ros.model.spec import ModelSpec
@@ -88,6 +89,8 @@ def build_track_model(params: TrackParameters, direction: str, spec: ModelSpec,
 
 
 # --------------------------------------------------------------------------- the catalogue
+_BOTH = tuple(d.value for d in Direction)
+
 def _test_bay(model: TrackModel) -> tuple[int, int]:
     """Indices of the two sleepers bounding the mid-span excitation bay."""
     x = model.support_positions
@@ -133,7 +136,7 @@ register_effect(Effect(
     description="Bending modes of the monobloc sleeper (a Timoshenko beam on ballast instead of a "
                 "rigid half-sleeper mass): resonances 100-1000 Hz that the rail feels through stiff "
                 "pads (paper §2.4, §4.1).",
-    directions=("vertical", "lateral"), band_hz=(100.0, 1000.0),
+    directions=_BOTH, band_hz=(100.0, 1000.0),
     configure=lambda spec: replace(spec, sleeper="flexible"),
     applies=lambda spec: spec.sleeper != "flexible"))
 
@@ -142,7 +145,7 @@ register_effect(Effect(
     description="Frequency-dependent rail-pad stiffness: elastomer pads stiffen with frequency, "
                 "k(f) = k(100 Hz) (f/100 Hz)^beta, which raises the decay rate above ~1 kHz "
                 "(paper §2.3, §3.2).",
-    directions=("vertical", "lateral"), band_hz=(500.0, 5000.0),
+    directions=_BOTH, band_hz=(500.0, 5000.0),
     parameters=(ExtraParameter("pad_stiffening_exponent", 0.1, 0.0, 0.5),),
     modify=_stiffening_pad))
 
@@ -150,7 +153,7 @@ register_effect(Effect(
     name="cross_section_deformation",
     description="Deformation of the rail cross-section (web bending, foot flapping): the 2.5D FE "
                 "rail instead of a Timoshenko beam; matters above ~1.5 kHz (paper §1, §4.2).",
-    directions=("vertical", "lateral"), band_hz=(1500.0, 5000.0),
+    directions=_BOTH, band_hz=(1500.0, 5000.0),
     configure=lambda spec: replace(spec, rail="fe"),
     applies=lambda spec: spec.rail != "fe"))
 
@@ -159,7 +162,7 @@ register_effect(Effect(
     description="Voided (hanging) sleepers at the test point: the ballast under the two sleepers "
                 "bounding the excited bay carries only a fraction of its nominal stiffness and "
                 "damping, softening the track below ~500 Hz.",
-    directions=("vertical", "lateral"), band_hz=(40.0, 500.0),
+    directions=_BOTH, band_hz=(40.0, 500.0),
     parameters=(ExtraParameter("support_fraction_before", 0.5, 0.0, 1.0),
                 ExtraParameter("support_fraction_after", 0.5, 0.0, 1.0)),
     modify=_hanging_sleepers))
@@ -168,7 +171,7 @@ register_effect(Effect(
     name="distributed_pad",
     description="The rail pad as three springs across the foot instead of one: the vertical pad "
                 "stiffness then also resists roll of the rail, which matters laterally (paper §4.3).",
-    directions=("lateral",), band_hz=(40.0, 1000.0),
+    directions=(Direction.LATERAL.value,), band_hz=(40.0, 1000.0),
     configure=lambda spec: replace(spec, pad_config="three"),
     applies=lambda spec: spec.pad_config == "one"))
 
@@ -177,6 +180,6 @@ register_effect(Effect(
     description="Irregular sleeper spacing at the test point: the excited bay is longer or shorter "
                 "than nominal (the sleeper beyond it is displaced), which moves the local "
                 "pinned-pinned resonance of the point mobility.",
-    directions=("vertical", "lateral"), band_hz=(300.0, 2000.0),
+    directions=_BOTH, band_hz=(300.0, 2000.0),
     parameters=(ExtraParameter("test_bay_length_factor", 1.0, 0.6, 1.4),),
     modify=_irregular_spacing))

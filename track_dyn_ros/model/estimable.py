@@ -14,6 +14,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from track_dyn_ros.model.direction import Direction
+
 __all__ = ["EstimableParameter", "ESTIMABLE", "ESTIMABLE_BY_NAME", "estimable", "unit_suffix"]
 
 
@@ -57,10 +59,11 @@ def _entries() -> tuple[EstimableParameter, ...]:
     # Pads from very soft (5 MN/m) to very stiff (5 GN/m) studded pads; loss factors 0.01-1.5 (the
     # model requires < 2); ballast per metre of sleeper from a nearly hanging sleeper to frozen ballast.
     out = []
-    for d, short in (("vertical", "v"), ("lateral", "l")):
+    for direction in Direction:
+        d, short = direction.value, direction.value[0]
         out += [
             EstimableParameter(f"pad_stiffness_{d}", "pad", f"stiffness_{d}", d, "N/m",
-                               (5e6, 5e9) if d == "vertical" else (1e6, 2e9), f"k_pad,{short}", 1e-6,
+                               (5e6, 5e9) if direction is Direction.VERTICAL else (1e6, 2e9), f"k_pad,{short}", 1e-6,
                                "MN/m", f"pad stiffness, {d} (per rail seat)"),
             EstimableParameter(f"pad_loss_factor_{d}", "pad", f"loss_factor_{d}", d, "1", (0.01, 1.5),
                                f"η_pad,{short}", 1.0, "", f"pad loss factor, {d}"),

@@ -21,6 +21,8 @@ from typing import Any, Iterable
 
 import numpy as np
 
+from track_dyn_ros.model.direction import Direction
+
 __all__ = [
     "Direction",
     "Quantity",
@@ -31,13 +33,6 @@ __all__ = [
     "parse_quantity",
     "conversion_factor",
 ]
-
-
-class Direction(str, Enum):
-    """Direction of the force and the response."""
-
-    VERTICAL = "vertical"
-    LATERAL = "lateral"
 
 
 class Quantity(str, Enum):

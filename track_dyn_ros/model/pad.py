@@ -5,6 +5,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from track_dyn_ros.model.direction import Direction
+
 
 @dataclass(frozen=True, kw_only=True)
 class RailPad:
@@ -52,12 +54,10 @@ class RailPad:
 
     def complex_stiffness(self, frequencies_hz, direction: str) -> np.ndarray:
         """k(f) (1 + i eta) of the whole pad in 'vertical' or 'lateral', (nf,) complex N/m."""
-        if direction == "vertical":
+        if Direction.of(direction) is Direction.VERTICAL:
             k, eta = self.stiffness_vertical, self.loss_factor_vertical
-        elif direction == "lateral":
-            k, eta = self.stiffness_lateral, self.loss_factor_lateral
         else:
-            raise ValueError(f"direction: expected 'vertical' or 'lateral', got {direction!r}")
+            k, eta = self.stiffness_lateral, self.loss_factor_lateral
         return k * (1 + 1j * eta) * self.stiffness_factor(frequencies_hz)
 
     def replace(self, **changes) -> "RailPad":

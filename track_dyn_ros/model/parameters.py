@@ -20,6 +20,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Callable
 
+from track_dyn_ros.model.direction import Direction
+
 __all__ = [
     "ParameterError",
     "RailParameters",
@@ -217,7 +219,7 @@ class RailParameters(_Component):
 
     def loss_factor(self, direction: Any) -> float:
         """The rail loss factor of ``direction`` ('vertical' or 'lateral')."""
-        return self.loss_factor_vertical if _axis_name(direction) == "vertical" else self.loss_factor_lateral
+        return self.loss_factor_vertical if Direction.of(direction) is Direction.VERTICAL else self.loss_factor_lateral
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -258,10 +260,8 @@ class BallastParameters(_Component):
 
 
 def _axis_name(direction: Any) -> str:
-    name = str(getattr(direction, "value", direction))
-    if name not in ("vertical", "lateral"):
-        raise ValueError(f"direction: expected 'vertical' or 'lateral', got {direction!r}")
-    return name
+    """The spelling ('vertical' / 'lateral') of a direction; ValueError for anything else."""
+    return Direction.of(direction).value
 
 
 #: Flat (preset-file) names of the component fields: name -> (component, field). The presets and

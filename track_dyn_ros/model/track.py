@@ -16,6 +16,7 @@ import numpy as np
 from track_dyn_ros.model.coupling import solve_coupled
 from track_dyn_ros.model.decay import DecayRate, EN15461_POSITIONS_IN_SPANS, decay_rate
 from track_dyn_ros.model.pad import RailPad
+from track_dyn_ros.model.direction import Direction
 from track_dyn_ros.model.kinds import rail_kind, sleeper_kind
 from track_dyn_ros.model.parameters import TrackParameters, _axis_name, load_preset
 from track_dyn_ros.model.rail import RailModel
@@ -58,8 +59,7 @@ class TrackModel:
     _cache: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
-        if self.direction not in ("vertical", "lateral"):
-            raise ValueError(f"direction: expected 'vertical' or 'lateral', got {self.direction!r}")
+        object.__setattr__(self, "direction", Direction.of(self.direction).value)
         if self.pad_config not in PAD_CONFIGURATIONS:
             raise ValueError(f"pad_config: one of {PAD_CONFIGURATIONS}, got {self.pad_config!r}")
         if self.pad_lines < 1:
@@ -271,8 +271,8 @@ def support_impedance(pad: RailPad | None, sleeper, freqs: np.ndarray, y_points:
     nf, p = len(freqs), len(y_points)
     if pad is None:
         return np.zeros((nf, 2 * p, 2 * p), complex)
-    kp = np.concatenate([w_points[None, :] * pad.complex_stiffness(freqs, "lateral")[:, None],
-                         w_points[None, :] * pad.complex_stiffness(freqs, "vertical")[:, None]], axis=1)
+    kp = np.concatenate([w_points[None, :] * pad.complex_stiffness(freqs, Direction.LATERAL)[:, None],
+                         w_points[None, :] * pad.complex_stiffness(freqs, Direction.VERTICAL)[:, None]], axis=1)
     alpha_s = sleeper.receptance(freqs, rail_seat_position + y_points)     # (nf, 2p, 2p)
     eye = np.eye(2 * p)
     kdiag = kp[:, :, None] * eye[None]
