@@ -316,7 +316,10 @@ def test_band_average_keeps_precision_on_steep_spectra():
 def test_band_average_exact_for_power_linear_in_log_frequency():
     centres, lower, upper = third_octave_bands(50, 5000)
     a, b = 3.0, 0.7
-    antiderivative = lambda f: a * f + b * (f * np.log(f) - f)
+
+    def antiderivative(f):
+        return a * f + b * (f * np.log(f) - f)
+
     exact = (antiderivative(upper) - antiderivative(lower)) / (upper - lower)
     np.testing.assert_allclose(band_energy_average(FREQ, a + b * np.log(FREQ), lower, upper), exact, rtol=1e-12)
     # A ramp from zero inside a segment: P = ln(f/f_30) above f_30, zero below.

@@ -24,7 +24,9 @@ from concurrent.futures import ProcessPoolExecutor
 import pytest
 
 from track_dyn_ros.inverse.effects import EFFECTS
-from track_dyn_ros.inverse.scenarios import run_case_safely
+from helpers.proof_harness import run_case_safely
+
+pytestmark = pytest.mark.slow
 
 SINGLE = [(name,) for name in EFFECTS]
 PAIRS = [("flexible_sleeper", "pad_stiffening"), ("hanging_sleepers", "pad_stiffening"),

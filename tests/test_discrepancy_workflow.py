@@ -54,7 +54,7 @@ def test_the_proof_truth_reproduces_noise_free_synthetic_data(hidden):
     must be what the synthesis made (the two build their models by different code paths: the
     synthesis from the full parameters, the fitter from the known base and the fitted ones)."""
     from track_dyn_ros.inverse.effect_fit import EffectFitter
-    from track_dyn_ros.inverse.scenarios import draw_scenario, known_base, synthesize, truth_prediction
+    from helpers.proof_harness import draw_scenario, known_base, synthesize, truth_prediction
 
     scenario = draw_scenario(hidden, 7)
     fitter = EffectFitter([synthesize(scenario, variability_db=0.0, acceleration_noise=0.0)], known_base(scenario))

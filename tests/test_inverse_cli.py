@@ -7,10 +7,9 @@ import json
 import math
 from types import SimpleNamespace
 
-import numpy as np
 import pytest
 
-from test_inverse_synthesis import exact_track_responses, synthetic_measurement_sets
+from helpers.synthesis import exact_track_responses, synthetic_measurement_sets
 from track_dyn_ros.cli import main as cli_main
 from track_dyn_ros.inverse.fit import FitOptions, FitWeights
 from track_dyn_ros.inverse.node_estimator import fit_configuration, make_estimator, model_spec_from_variant

@@ -2,7 +2,7 @@
 
 Data: the model's receptances for Track A and Track B (Table 2), turned into hammer tests with
 position-to-position variability (about 1 dB scatter of 10 log10 decay) and coherence-realistic
-FRF noise (test_inverse_synthesis.py). Every fit starts a factor of two off every free parameter
+FRF noise (tests/helpers/synthesis.py). Every fit starts a factor of two off every free parameter
 (alternately x2 and x0.5).
 
 Configurations: the accuracy tests use the default model (2.5D FE rail Mesh 1, 131 flexible
@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from test_inverse_synthesis import exact_track_responses, synthetic_measurement_sets
+from helpers.synthesis import exact_track_responses, synthetic_measurement_sets
 from track_dyn_ros.inverse.fit import FitError, FitOptions, fit_track
 from track_dyn_ros.inverse.forward import ModelSpec
 from track_dyn_ros.inverse.parameters import default_free_parameters

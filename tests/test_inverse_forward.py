@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from test_inverse_synthesis import exact_track_responses, synthetic_measurement_sets
+from helpers.synthesis import exact_track_responses, synthetic_measurement_sets
 from track_dyn_ros.inverse.data import prepare_measurement_set
 from track_dyn_ros.inverse.forward import DirectionForward, ModelSpec, SubsetWavesRail
 from track_dyn_ros.model.decay import decay_rate

@@ -19,36 +19,20 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from track_dyn_msgs.msg import DecayRate, MeasurementSet, TrackEstimate
 
+from helpers.ros import SERIALIZE, TIMEOUT_S, Peer, domain_id, ros_env, stop
 from track_dyn_ros.io import bag, convert, synthetic
 from track_dyn_ros.io.processor import MeasurementProcessor
 from track_dyn_ros.model.decay import measured_decay_rate
 
-TIMEOUT_S = 30.0
 BASE_STAMP = 1_750_000_000_000_000_000
-SERIALIZE = bag.serializer_for(convert.MEASUREMENT_SET_TYPE)
-
-
-def _domain_id(offset: int) -> int:
-    # 0-101 are the domain ids whose DDS ports are safe on Linux; spread by process id.
-    return 1 + (os.getpid() * 7 + offset) % 100
-
-
-def _ros_env(domain: int) -> dict[str, str]:
-    # DDS discovery on this machine only (no multicast out of the network interfaces).
-    return dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-                PYTHONUNBUFFERED="1", RCUTILS_LOGGING_BUFFERED_STREAM="0")
+pytestmark = pytest.mark.ros
 
 
 def _start_node(tmp: Path, name: str, domain: int) -> tuple[subprocess.Popen, Path, Path]:
     log_dir = tmp / f"{name}_log"
     out_file = tmp / f"{name}.out"
-    env = _ros_env(domain)
+    env = ros_env(domain)
     with open(out_file, "w") as out:
         process = subprocess.Popen(
             [sys.executable, "-m", "track_dyn_ros.node", "--ros-args", "-p", f"log_path:={log_dir}",
@@ -56,65 +40,10 @@ def _start_node(tmp: Path, name: str, domain: int) -> tuple[subprocess.Popen, Pa
     return process, log_dir, out_file
 
 
-def _stop(process: subprocess.Popen) -> None:
-    if process.poll() is None:
-        process.kill()
-        process.wait(timeout=10)
-
-
-class Peer:
-    """The test's side: publishes measurement sets, collects every output of the node."""
-
-    def __init__(self, domain: int) -> None:
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain)
-        self.node = rclpy.create_node("track_dyn_test_peer", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
-        self.decay: list = []
-        self.estimates: list = []
-        self.diagnostics: list = []
-        self.node.create_subscription(DecayRate, "decay_rate", self.decay.append, qos)
-        self.node.create_subscription(TrackEstimate, "track_estimate", self.estimates.append, qos)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, qos)
-        self.publisher = self.node.create_publisher(MeasurementSet, "measurement_set", qos)
-
-    def spin_until(self, condition, timeout: float = TIMEOUT_S, what: str = "") -> None:
-        deadline = time.monotonic() + timeout
-        while not condition():
-            if time.monotonic() > deadline:
-                raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-            self.executor.spin_once(timeout_sec=0.05)
-
-    def wait_for_node(self) -> None:
-        self.spin_until(lambda: self.publisher.get_subscription_count() >= 1
-                        and self.node.count_publishers("decay_rate") >= 1
-                        and self.node.count_publishers("track_estimate") >= 1
-                        and self.node.count_publishers("/diagnostics") >= 1, what="the node to appear")
-
-    def publish(self, msg: dict) -> None:
-        self.publisher.publish(SERIALIZE(msg))
-
-    def statuses(self, stamp_ns: int, stage: str) -> list:
-        found = []
-        for array in self.diagnostics:
-            for status in array.status:
-                values = {kv.key: kv.value for kv in status.values}
-                if status.name.endswith(stage) and values.get("stamp_ns") == str(stamp_ns):
-                    found.append((status, values))
-        return found
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
-
-
 @pytest.fixture(scope="module")
 def running(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("ros_node")
-    domain = _domain_id(0)
+    domain = domain_id(0)
     process, log_dir, out_file = _start_node(tmp, "monitor", domain)
     environment = pytest.MonkeyPatch()
     environment.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")     # read by rclpy.init
@@ -126,7 +55,7 @@ def running(tmp_path_factory):
     finally:
         peer.close()
         environment.undo()
-        _stop(process)
+        stop(process)
 
 
 def _measurement(stamp_ns: int, **kwargs) -> tuple[object, dict]:
@@ -222,7 +151,7 @@ def test_play_publishes_a_bag_for_the_node(running):
             _, msg = _measurement(stamp, site_id=f"played-{i}")
             writer.write("/measurement_set", convert.MEASUREMENT_SET_TYPE, msg, log_time_ns=stamp + i * 50_000_000)
             running["published"].append(msg)
-    env = _ros_env(running["domain"])
+    env = ros_env(running["domain"])
     started = time.monotonic()
     play = subprocess.run([sys.executable, "-m", "track_dyn_ros", "play", str(bag_path), "--rate", "1"],
                           env=env, capture_output=True, text=True, timeout=60)
@@ -245,7 +174,7 @@ def test_play_fast_delivers_every_set(running):
             msg = dict(template, header=convert.header(stamp))
             writer.write("/measurement_set", convert.MEASUREMENT_SET_TYPE, msg, log_time_ns=stamp + i * 10**9)
             running["published"].append(msg)
-    env = _ros_env(running["domain"])
+    env = ros_env(running["domain"])
     started = time.monotonic()
     play = subprocess.run([sys.executable, "-m", "track_dyn_ros", "play", str(bag_path), "--fast"],
                           env=env, capture_output=True, text=True, timeout=60)
@@ -292,7 +221,7 @@ def test_log_holds_everything_after_sigkill_and_replay_gives_the_same_results(ru
 
 
 def test_sigterm_shuts_down_cleanly(tmp_path):
-    domain = _domain_id(1)
+    domain = domain_id(1)
     process, log_dir, out_file = _start_node(tmp_path, "terminated", domain)
     try:
         deadline = time.monotonic() + TIMEOUT_S
@@ -303,7 +232,7 @@ def test_sigterm_shuts_down_cleanly(tmp_path):
         process.send_signal(signal.SIGTERM)
         assert process.wait(timeout=TIMEOUT_S) == 0, out_file.read_text()
     finally:
-        _stop(process)
+        stop(process)
     assert "Traceback" not in out_file.read_text()
     with warnings.catch_warnings():
         warnings.simplefilter("error")          # closed properly: no TruncatedBagWarning

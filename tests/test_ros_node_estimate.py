@@ -2,27 +2,27 @@
 the shipped Track A sample bag: the node in its own process, the default estimator (the fit)."""
 import subprocess
 import sys
-import time
 
 import pytest
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 from track_dyn_msgs.msg import DiscrepancyReport
 
-from test_ros_node import Peer, _domain_id, _ros_env, _stop
+from helpers.ros import Peer, domain_id, ros_env, stop
 from track_dyn_ros.io import bag, convert
 from track_dyn_ros.model.parameters import load_preset
 
 TIMEOUT_S = 300.0
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
-def test_node_publishes_a_real_estimate_and_a_discrepancy_report(tmp_path, monkeypatch):
-    domain = _domain_id(7)
+def test_node_publishes_a_real_estimate_and_a_discrepancy_report(tmp_path, monkeypatch, sample_bag):
+    domain = domain_id(7)
     with open(tmp_path / "node.out", "w") as out:
         process = subprocess.Popen(
             [sys.executable, "-m", "track_dyn_ros.node", "--ros-args", "-p", f"log_path:={tmp_path / 'log'}",
              "-p", "fit_options:='{\"multistart\": 0}'"], stdout=out, stderr=subprocess.STDOUT,
-            env=_ros_env(domain))
+            env=ros_env(domain))
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     peer = Peer(domain)
     reports: list = []
@@ -31,7 +31,7 @@ def test_node_publishes_a_real_estimate_and_a_discrepancy_report(tmp_path, monke
     request = peer.node.create_publisher(String, "diagnose_request", qos)
     try:
         peer.wait_for_node()
-        record = next(iter(bag.read_bag("bags/track_a_vertical")))
+        record = next(iter(bag.read_bag(sample_bag)))
         peer.publish(_as_dict(record))
         peer.spin_until(lambda: len(peer.estimates) == 1, timeout=TIMEOUT_S, what="the estimate")
         estimate = peer.estimates[0]
@@ -45,7 +45,7 @@ def test_node_publishes_a_real_estimate_and_a_discrepancy_report(tmp_path, monke
         assert len(reports[0].effects_tried) >= 5 and reports[0].misfit_after_db <= reports[0].misfit_before_db
     finally:
         peer.close()
-        _stop(process)
+        stop(process)
 
 
 def _as_dict(record):

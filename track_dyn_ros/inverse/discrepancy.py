@@ -22,8 +22,6 @@ from typing import Callable, Sequence
 import numpy as np
 
 from track_dyn_ros.inverse.effects import EFFECTS, ModelConfig
-from track_dyn_ros.model.measurement import MeasurementSet
-from track_dyn_ros.model.parameters import TrackParameters
 
 #: The baseline of the workflow: the simplest model in the paper's family.
 BASELINE = ModelConfig(rail="beam", sleeper="mass", pad_config="one")

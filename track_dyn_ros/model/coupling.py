@@ -120,7 +120,7 @@ def _kernel(kappa, dist):
 def _solve_block(kappa, a_conn, b_conn, a_resp, b_exc, *, imp, support_x, xi, support_type,
                  exc_x, resp_x):
     nf, nw = kappa.shape
-    n_sup, m = len(support_x), a_conn.shape[2]
+    n_sup = len(support_x)
     # free-rail response to the external forces at the responses and at every spring DOF
     u = np.einsum("fnr,fne,fnre->fre", a_resp, b_exc, _kernel(kappa, resp_x[:, None] - exc_x[None, :]))
     if n_sup == 0:

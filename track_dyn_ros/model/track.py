@@ -17,7 +17,7 @@ from track_dyn_ros.model.coupling import solve_coupled
 from track_dyn_ros.model.decay import DecayRate, EN15461_POSITIONS_IN_SPANS, decay_rate
 from track_dyn_ros.model.pad import RailPad
 from track_dyn_ros.model.parameters import TrackParameters, load_preset
-from track_dyn_ros.model.rail import BeamRailModel, FERail, RailModel, _axis
+from track_dyn_ros.model.rail import BeamRailModel, FERail, RailModel
 from track_dyn_ros.model.sleeper import FlexibleSleeper, MassSleeper
 from track_dyn_ros.model.waveguide import DEFAULT_N_WAVES, FreeRailWaves, default_frequencies
 

@@ -1,0 +1,9 @@
+"""Helpers shared by the test modules and the benchmarks (bench/ puts tests/ on sys.path).
+
+No test module imports another test module: what two of them need lives here.
+
+* :mod:`helpers.synthesis` - synthetic hammer-test data from the track model (the inverse tests,
+  bench/bench_fit.py);
+* :mod:`helpers.proof_harness` - tracks with hidden effects, the discrepancy workflow's proof data;
+* :mod:`helpers.ros` - a DDS peer and node processes for the cross-process ROS tests.
+"""

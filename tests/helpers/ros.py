@@ -1,0 +1,84 @@
+"""The test side of the cross-process ROS tests: domain ids, the environment of a node process,
+stopping it, and a DDS peer that publishes measurement sets and collects the node's outputs."""
+from __future__ import annotations
+
+import os
+import subprocess
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from track_dyn_msgs.msg import DecayRate, MeasurementSet, TrackEstimate
+
+from track_dyn_ros.io import bag, convert
+
+TIMEOUT_S = 30.0
+SERIALIZE = bag.serializer_for(convert.MEASUREMENT_SET_TYPE)
+
+
+def domain_id(offset: int) -> int:
+    # 0-101 are the domain ids whose DDS ports are safe on Linux; spread by process id.
+    return 1 + (os.getpid() * 7 + offset) % 100
+
+
+def ros_env(domain: int) -> dict[str, str]:
+    # DDS discovery on this machine only (no multicast out of the network interfaces).
+    return dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+                PYTHONUNBUFFERED="1", RCUTILS_LOGGING_BUFFERED_STREAM="0")
+
+
+def stop(process: subprocess.Popen) -> None:
+    if process.poll() is None:
+        process.kill()
+        process.wait(timeout=10)
+
+
+class Peer:
+    """The test's side: publishes measurement sets, collects every output of the node."""
+
+    def __init__(self, domain: int) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node("track_dyn_test_peer", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+        self.decay: list = []
+        self.estimates: list = []
+        self.diagnostics: list = []
+        self.node.create_subscription(DecayRate, "decay_rate", self.decay.append, qos)
+        self.node.create_subscription(TrackEstimate, "track_estimate", self.estimates.append, qos)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, qos)
+        self.publisher = self.node.create_publisher(MeasurementSet, "measurement_set", qos)
+
+    def spin_until(self, condition, timeout: float = TIMEOUT_S, what: str = "") -> None:
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > deadline:
+                raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def wait_for_node(self) -> None:
+        self.spin_until(lambda: self.publisher.get_subscription_count() >= 1
+                        and self.node.count_publishers("decay_rate") >= 1
+                        and self.node.count_publishers("track_estimate") >= 1
+                        and self.node.count_publishers("/diagnostics") >= 1, what="the node to appear")
+
+    def publish(self, msg: dict) -> None:
+        self.publisher.publish(SERIALIZE(msg))
+
+    def statuses(self, stamp_ns: int, stage: str) -> list:
+        found = []
+        for array in self.diagnostics:
+            for status in array.status:
+                values = {kv.key: kv.value for kv in status.values}
+                if status.name.endswith(stage) and values.get("stamp_ns") == str(stamp_ns):
+                    found.append((status, values))
+        return found
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
