@@ -23,8 +23,6 @@ import numpy as np
 
 from track_dyn_ros.inverse.labels import ResidualLabel
 from track_dyn_ros.model.effects import EFFECTS
-from track_dyn_ros.model.measurement import MeasurementSet
-from track_dyn_ros.model.parameters import TrackParameters
 from track_dyn_ros.model.spec import ModelSpec
 
 #: The baseline of the workflow: the simplest model in the paper's family.

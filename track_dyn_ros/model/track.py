@@ -8,7 +8,6 @@ EN 15461 decay rates by the receptance coupling of :mod:`coupling`.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from functools import lru_cache
 from typing import Sequence
 
 import numpy as np
