@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from track_dyn_ros.model.estimable import ESTIMABLE_BY_NAME
+from track_dyn_ros.model.estimable import ESTIMABLE
 from track_dyn_ros.model.decay import DecayRate
 from track_dyn_ros.model.measurement import (
     Direction,
@@ -60,12 +60,9 @@ TRACK_ESTIMATE_TYPE = "track_dyn_msgs/msg/TrackEstimate"
 DISCREPANCY_REPORT_TYPE = "track_dyn_msgs/msg/DiscrepancyReport"
 DIAGNOSTIC_ARRAY_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
 
-# Parameters of a TrackEstimate, with their SI unit (the message field names): the estimable
-# parameters of the registry (model.estimable), in the message's order.
-ESTIMATED_PARAMETERS: dict[str, str] = {name: ESTIMABLE_BY_NAME[name].unit for name in (
-    "pad_stiffness_vertical", "pad_stiffness_lateral", "pad_loss_factor_vertical",
-    "pad_loss_factor_lateral", "ballast_stiffness_vertical", "ballast_stiffness_lateral",
-    "ballast_damping_vertical", "ballast_damping_lateral")}
+# Parameters of a TrackEstimate, with their SI unit (the message field names): every entry of
+# the one registry (model.estimable) has a field of that name in the message.
+ESTIMATED_PARAMETERS: dict[str, str] = {p.message_field: p.unit for p in ESTIMABLE}
 
 # Recorded sleeper offsets must agree with the set's geometry within this, m.
 SLEEPER_OFFSET_TOLERANCE_M = 1e-3

@@ -279,10 +279,8 @@ def support_impedance(pad: RailPad | None, sleeper, freqs: np.ndarray, y_points:
 
 
 def pad_from_parameters(params: TrackParameters) -> RailPad:
-    return RailPad(stiffness_vertical=params.pad_stiffness_vertical,
-                   stiffness_lateral=params.pad_stiffness_lateral,
-                   loss_factor_vertical=params.pad_loss_factor_vertical,
-                   loss_factor_lateral=params.pad_loss_factor_lateral)
+    """The rail pad of ``params`` (its pad component, field for field)."""
+    return RailPad(**params.pad.to_dict())
 
 
 def make_sleeper(kind: str, params: TrackParameters, **ballast_overrides):
