@@ -31,7 +31,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
-from test_ros_node import Peer, _measurement, _ros_env  # noqa: E402
+from helpers.ros import Peer, ros_env  # noqa: E402
+from test_ros_node import _measurement  # noqa: E402
 from test_ros_node_params import cdr_measurement_set  # noqa: E402
 from track_dyn_ros.io import bag, convert, limits  # noqa: E402
 
@@ -42,11 +43,11 @@ def _start_node(tmp: Path, domain: int, *params: str) -> subprocess.Popen:
     args = [sys.executable, "-m", "track_dyn_ros.node", "--ros-args", "-p", f"log_path:={tmp / 'log'}"]
     for p in params:
         args += ["-p", p]
-    env = dict(_ros_env(domain), PYTHONPATH=str(ROOT))
+    env = dict(ros_env(domain), PYTHONPATH=str(ROOT))
     return subprocess.Popen(args, stdout=open(tmp / "node.out", "w"), stderr=subprocess.STDOUT, env=env, cwd=ROOT)
 
 
-def _stop(process: subprocess.Popen) -> None:
+def stop(process: subprocess.Popen) -> None:
     process.send_signal(signal.SIGTERM)
     try:
         process.wait(timeout=60)
@@ -95,7 +96,7 @@ def burst_and_paced(n: int, domain: int) -> dict:
             paced_latency = np.array([arrival[s] - paced[s] for s in paced])
         finally:
             peer.close()
-            _stop(process)
+            stop(process)
     return {"n": n, "bytes_per_set": size, "publish_s": published, "total_s": total, "rate": n / total,
             "burst_median_ms": 1e3 * np.median(burst_latency), "burst_max_ms": 1e3 * burst_latency.max(),
             "paced_median_ms": 1e3 * np.median(paced_latency), "paced_max_ms": 1e3 * paced_latency.max()}
@@ -118,7 +119,7 @@ def real_fit(domain: int) -> dict:
             status = peer.estimates[0].status
         finally:
             peer.close()
-            _stop(process)
+            stop(process)
     return {"decay_s": decay_s, "estimate_s": estimate_s, "status": status}
 
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import yaml
 
-from bag_readers import foxglove_counts, foxglove_total, mcap_files, rosbags_total
+from helpers.readers import foxglove_counts, foxglove_total, mcap_files, rosbags_total
 from track_dyn_ros.io import bag, convert, limits, synthetic
 from track_dyn_ros.io.intake import IntakeQueue
 from track_dyn_ros.io.reindex import is_indexed, reindex

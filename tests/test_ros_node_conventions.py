@@ -7,14 +7,17 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
-import time
 
+import pytest
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from track_dyn_msgs.msg import MeasurementSet
 
-from test_ros_node import BASE_STAMP, Peer, _domain_id, _measurement, _ros_env, _stop
+from helpers.ros import Peer, domain_id, ros_env, stop
+from test_ros_node import BASE_STAMP, _measurement
 from test_ros_node_params import ROOT, TIMEOUT_S, _start
 from track_dyn_ros.io import bag, convert
+
+pytestmark = pytest.mark.ros
 
 
 def _all_statuses(peer: Peer) -> list:
@@ -22,7 +25,7 @@ def _all_statuses(peer: Peer) -> list:
 
 
 def test_renamed_node_reports_under_its_fully_qualified_name_and_qos_incompatibility(tmp_path, monkeypatch):
-    domain = _domain_id(50)
+    domain = domain_id(50)
     process, log_dir, out_file = _start(tmp_path, "renamed", domain, "estimator:=none",
                                         remap=("__node:=monitor2", "__ns:=/site7"))
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -45,7 +48,7 @@ def test_renamed_node_reports_under_its_fully_qualified_name_and_qos_incompatibi
         peer.close()
         process.send_signal(signal.SIGTERM)
         process.wait(timeout=TIMEOUT_S)
-        _stop(process)
+        stop(process)
     statuses = _all_statuses(peer)
     [(_, qos, values)] = [x for x in statuses if x[1].name == "/site7/monitor2: qos"][:1]
     assert qos.level == b"\x02" and values["topic"] == "/site7/measurement_set"
@@ -59,7 +62,7 @@ def test_renamed_node_reports_under_its_fully_qualified_name_and_qos_incompatibi
 
 
 def test_sim_time_with_play_clock_gives_recorded_stamps_never_zero(tmp_path, monkeypatch):
-    domain = _domain_id(51)
+    domain = domain_id(51)
     process, log_dir, out_file = _start(tmp_path, "sim", domain, "estimator:=none", "use_sim_time:=true")
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     peer = Peer(domain)
@@ -74,7 +77,7 @@ def test_sim_time_with_play_clock_gives_recorded_stamps_never_zero(tmp_path, mon
     try:
         peer.wait_for_node()
         play = subprocess.run([sys.executable, "-m", "track_dyn_ros", "play", str(bag_path), "--clock"],
-                              env=_ros_env(domain), capture_output=True, text=True, timeout=TIMEOUT_S, cwd=ROOT)
+                              env=ros_env(domain), capture_output=True, text=True, timeout=TIMEOUT_S, cwd=ROOT)
         assert play.returncode == 0, play.stderr + play.stdout
         peer.spin_until(lambda: sum(s.name.endswith(": measurement") for _, s, _ in _all_statuses(peer)) == 3,
                         timeout=TIMEOUT_S, what="three measurement statuses")
@@ -82,7 +85,7 @@ def test_sim_time_with_play_clock_gives_recorded_stamps_never_zero(tmp_path, mon
         peer.close()
         process.send_signal(signal.SIGTERM)
         process.wait(timeout=TIMEOUT_S)
-        _stop(process)
+        stop(process)
     measured = [(a, s) for a, s, _ in _all_statuses(peer) if s.name.endswith(": measurement")]
     for array, _ in measured:        # stamped with the node's sim clock = the recorded time from /clock
         stamp = convert.ns_from_stamp(array.header.stamp)

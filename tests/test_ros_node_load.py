@@ -29,11 +29,13 @@ import numpy as np
 import pytest
 import yaml
 
-from bag_readers import foxglove_total, mcap_files, rosbags_total
-from test_ros_node import BASE_STAMP, SERIALIZE, Peer, _domain_id, _measurement, _ros_env, _stop
+from helpers.readers import foxglove_total, mcap_files, rosbags_total
+from helpers.ros import SERIALIZE, Peer, domain_id, ros_env, stop
+from test_ros_node import BASE_STAMP, _measurement
 from track_dyn_ros import cli
 from track_dyn_ros.io import bag, convert
 
+pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parents[1]
 TIMEOUT_S = 120.0
 KILL_SEED = 20261217
@@ -48,7 +50,7 @@ def _node(tmp: Path, name: str, domain: int, *params: str, script: list[str] | N
     args = [sys.executable, *command, "--ros-args", "-p", f"log_path:={log_dir}"]
     for p in params:
         args += ["-p", p]
-    environment = dict(_ros_env(domain), PYTHONPATH=str(ROOT), **(env or {}))
+    environment = dict(ros_env(domain), PYTHONPATH=str(ROOT), **(env or {}))
     with open(out_file, "w") as out:
         process = subprocess.Popen(args, stdout=out, stderr=subprocess.STDOUT, env=environment, cwd=ROOT)
     return process, log_dir, out_file
@@ -78,8 +80,9 @@ def _assert_readers_agree(log: Path) -> dict[str, int]:
     return ours
 
 
+@pytest.mark.slow
 def test_burst_of_250_with_the_readme_start_command_loses_nothing(tmp_path, monkeypatch):
-    domain = _domain_id(21)
+    domain = domain_id(21)
     # The README's start command (queue_depth:=100), decay rates only.
     process, log_dir, out_file = _node(tmp_path, "burst", domain, "queue_depth:=100", "estimator:=none")
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -104,14 +107,15 @@ def test_burst_of_250_with_the_readme_start_command_loses_nothing(tmp_path, monk
     finally:
         peer.close()
         code = _terminate(process)
-        _stop(process)
+        stop(process)
     assert code == 0, out_file.read_text()
     counts = _assert_readers_agree(log_dir)
     assert counts["/measurement_set"] == counts["/decay_rate"] == counts["/track_estimate"] == 250
 
 
+@pytest.mark.slow
 def test_stub_estimator_of_one_second_per_set_loses_nothing(tmp_path, monkeypatch):
-    domain = _domain_id(22)
+    domain = domain_id(22)
     process, log_dir, out_file = _node(tmp_path, "stub", domain, "queue_depth:=100",
                                        script=[str(ROOT / "tests" / "helpers" / "stub_estimator_node.py")],
                                        env={"STUB_ESTIMATOR_SECONDS": "1.0"})
@@ -133,13 +137,13 @@ def test_stub_estimator_of_one_second_per_set_loses_nothing(tmp_path, monkeypatc
     finally:
         peer.close()
         _terminate(process)
-        _stop(process)
+        stop(process)
     counts = _assert_readers_agree(log_dir)
     assert counts["/measurement_set"] == counts["/track_estimate"] == 20
 
 
 def _start_kill_node(tmp: Path, index: int) -> tuple[subprocess.Popen, Path, Path, int]:
-    domain = _domain_id(30 + index)
+    domain = domain_id(30 + index)
     process, log_dir, out_file = _node(tmp, f"kill{index}", domain, "estimator:=none", "log_max_bytes:=400000")
     return process, log_dir, out_file, domain
 
@@ -172,7 +176,7 @@ def _kill_point(started: tuple, index: int, delay_s: float, n_sets: int) -> dict
         received_decay = _stamps(peer.decay)
     finally:
         peer.close()
-        _stop(process)
+        stop(process)
     files_before = [p.name for p in mcap_files(log_dir)]
     stdout = io.StringIO()
     with contextlib.redirect_stdout(stdout):
@@ -210,6 +214,7 @@ def _kill_point(started: tuple, index: int, delay_s: float, n_sets: int) -> dict
             "reindex": stdout.getvalue().strip().splitlines()[-1]}
 
 
+@pytest.mark.slow
 def test_kill_9_under_load_at_20_seeded_points_then_reindex(tmp_path, monkeypatch):
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     rng = random.Random(KILL_SEED)

@@ -12,7 +12,6 @@
 """
 from __future__ import annotations
 
-import os
 import signal
 import struct
 import subprocess
@@ -25,12 +24,13 @@ import pytest
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from track_dyn_msgs.msg import MeasurementSet
 
-from test_ros_node import BASE_STAMP, SERIALIZE, Peer, _domain_id, _measurement, _ros_env, _stop
+from helpers.ros import SERIALIZE, Peer, domain_id, ros_env, stop
+from test_ros_node import BASE_STAMP, _measurement
 from track_dyn_ros.io import bag, convert
 from track_dyn_ros.model.decay import measured_decay_rate
 
+pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parents[1]
 TIMEOUT_S = 120.0
 
@@ -44,7 +44,7 @@ def _start(tmp: Path, name: str, domain: int, *params: str, remap: tuple[str, ..
     for r in remap:
         args += ["-r", r]
     with open(out_file, "w") as out:
-        process = subprocess.Popen(args, stdout=out, stderr=subprocess.STDOUT, env=_ros_env(domain), cwd=ROOT)
+        process = subprocess.Popen(args, stdout=out, stderr=subprocess.STDOUT, env=ros_env(domain), cwd=ROOT)
     return process, log_dir, out_file
 
 
@@ -62,12 +62,12 @@ def _statuses(peer: Peer, suffix: str) -> list:
     ("queue_policy:=newest", "invalid parameter queue_policy: must be one of keep_all, latest_only"),
 ])
 def test_invalid_parameter_at_start_up_is_one_line_and_exit_2(tmp_path, param, expected):
-    process, _, out_file = _start(tmp_path, "bad", _domain_id(40), param, "estimator:=none" if
+    process, _, out_file = _start(tmp_path, "bad", domain_id(40), param, "estimator:=none" if
                                   not param.startswith("estimator") else "queue_depth:=10")
     try:
         code = process.wait(timeout=TIMEOUT_S)
     finally:
-        _stop(process)
+        stop(process)
     text = out_file.read_text()
     assert code == 2, text
     assert "Traceback" not in text
@@ -79,11 +79,11 @@ def test_existing_log_path_is_refused(tmp_path):
     existing = tmp_path / "old_log"
     existing.mkdir()
     (existing / "metadata.yaml").write_text("previous run\n")
-    process, _, out_file = _start(tmp_path, "again", _domain_id(41), f"log_path:={existing}", "estimator:=none")
+    process, _, out_file = _start(tmp_path, "again", domain_id(41), f"log_path:={existing}", "estimator:=none")
     try:
         code = process.wait(timeout=TIMEOUT_S)
     finally:
-        _stop(process)
+        stop(process)
     assert code == 2
     assert "invalid parameter log_path:" in out_file.read_text() and "already exists" in out_file.read_text()
     assert (existing / "metadata.yaml").read_text() == "previous run\n"      # untouched
@@ -107,7 +107,7 @@ def _call(peer: Peer, client, request):
 
 
 def test_runtime_parameters_rejected_with_reason_or_applied_live(tmp_path, monkeypatch):
-    domain = _domain_id(42)
+    domain = domain_id(42)
     process, log_dir, out_file = _start(tmp_path, "live", domain, "estimator:=none", "diagnostics_period_s:=0.5")
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     peer = Peer(domain)
@@ -157,7 +157,7 @@ def test_runtime_parameters_rejected_with_reason_or_applied_live(tmp_path, monke
         peer.close()
         process.send_signal(signal.SIGTERM)
         process.wait(timeout=TIMEOUT_S)
-        _stop(process)
+        stop(process)
     assert "Traceback" not in out_file.read_text()
 
 
@@ -251,10 +251,10 @@ def big_set_run(tmp_path_factory):
     environment.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     result = {"size": len(big)}
     try:
-        domain = _domain_id(44)
+        domain = domain_id(44)
         with open(tmp / "bare.out", "w") as out:
             bare = subprocess.Popen([sys.executable, str(ROOT / "tests" / "helpers" / "bare_raw_subscriber.py")],
-                                    stdout=out, stderr=subprocess.STDOUT, env=_ros_env(domain), cwd=ROOT)
+                                    stdout=out, stderr=subprocess.STDOUT, env=ros_env(domain), cwd=ROOT)
         peer = Peer(domain)
         got: list = []
         from std_msgs.msg import String
@@ -267,8 +267,8 @@ def big_set_run(tmp_path_factory):
             assert got[0].data == str(len(big))
         finally:
             peer.close()
-            _stop(bare)
-        domain = _domain_id(43)
+            stop(bare)
+        domain = domain_id(43)
         process, log_dir, _ = _start(tmp, "big", domain, "estimator:=none")
         peer = Peer(domain)
         try:
@@ -284,7 +284,7 @@ def big_set_run(tmp_path_factory):
             peer.close()
             process.send_signal(signal.SIGTERM)
             process.wait(timeout=TIMEOUT_S)
-            _stop(process)
+            stop(process)
         result["records"] = list(bag.read_bag(log_dir))
         print(f"186 MB set ({len(big)} bytes): bare rclpy subscriber peak growth {result['bare_growth'] / 1e6:.0f} MB "
               f"({result['bare_s']:.2f} s); node peak growth {result['node_growth'] / 1e6:.0f} MB, rejected "
@@ -294,6 +294,7 @@ def big_set_run(tmp_path_factory):
         environment.undo()
 
 
+@pytest.mark.slow
 def test_oversized_set_is_rejected_before_decoding(big_set_run):
     status, values = big_set_run["statuses"][0]
     assert status.level == b"\x02"
@@ -308,12 +309,14 @@ def test_oversized_set_is_rejected_before_decoding(big_set_run):
                for s in r.message.status)
 
 
+@pytest.mark.slow
 def test_oversized_set_costs_the_node_at_most_100_mb_over_the_middleware(big_set_run):
     """The closest well-posed version of the memory criterion: the node adds at most 100 MB to
     the peak that a bare rclpy raw subscription needs to receive the same bytes."""
     assert big_set_run["node_growth"] <= big_set_run["bare_growth"] + 100_000_000
 
 
+@pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="unreachable with rclpy + Fast DDS: receiving a serialized message "
                    "holds it three times (Fast DDS's reassembled payload, rcl's serialized message, rclpy's "
                    "bytes copy) before any callback runs; the bare rclpy subscriber shows the same ~3x peak")

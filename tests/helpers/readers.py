@@ -12,7 +12,7 @@ from rosbags.rosbag2 import Reader as RosbagsReader
 
 from track_dyn_ros.io import bag
 
-JS_DIR = Path(__file__).resolve().parent / "js"
+JS_DIR = Path(__file__).resolve().parents[1] / "js"
 
 
 def mcap_files(path: Path) -> list[Path]:
