@@ -124,9 +124,9 @@ def real_fit(domain: int) -> dict:
 
 
 def log_overhead(n: int = 250) -> dict:
-    _, template = _measurement(0, acceleration_noise=1e-4, rng=1)
     serialize = bag.serializer_for(convert.MEASUREMENT_SET_TYPE)
-    sets = [serialize(dict(template, header=convert.header(BASE + i))) for i in range(n)]
+    # distinct sets (their own noise), so that compression across sets is not flattered
+    sets = [serialize(_measurement(BASE + i, acceleration_noise=1e-4, rng=i)[1]) for i in range(n)]
     status = {"status": [{"level": 0, "name": "/track_condition_monitor: measurement", "message": "accepted " * 10}]}
     result = {}
     with tempfile.TemporaryDirectory() as tmp:

@@ -235,3 +235,42 @@ def test_kill_9_under_load_at_20_seeded_points_then_reindex(tmp_path, monkeypatc
     assert sum(r["logged_inputs"] for r in results) > 0
     assert any(len(r["files"]) > 1 for r in results)       # kills landed after a split too
     assert any(r["logged_inputs"] > r["processed"] for r in results)   # and with a backlog (load)
+
+
+def test_latest_only_policy_reports_every_skipped_set(tmp_path, monkeypatch):
+    """queue_policy:=latest_only: under a burst the node skips sets waiting behind newer ones;
+    every skip has a `queue` status naming the set, and the accounting adds up."""
+    domain = domain_id(23)
+    process, log_dir, out_file = _node(tmp_path, "latest", domain, "estimator:=none", "queue_policy:=latest_only")
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    peer = Peer(domain)
+    stamps = [BASE_STAMP + 50_000 + i for i in range(60)]
+    try:
+        peer.wait_for_node()
+        _, template = _measurement(0, rng=6)
+        first = SERIALIZE(dict(template, header=convert.header(stamps[0])))
+        for stamp in stamps:
+            peer.publisher.publish(first[:4] + struct.pack("<iI", *divmod(stamp, 10**9)) + first[12:])
+
+        def summary() -> dict | None:
+            found = [{kv.key: kv.value for kv in s.values} for a in peer.diagnostics for s in a.status
+                     if s.name.endswith(": monitor")]
+            return found[-1] if found else None
+        peer.spin_until(lambda: summary() is not None and summary()["received"] == "60"
+                        and summary()["queued"] == "0" and summary()["in_progress"] == "0",
+                        timeout=TIMEOUT_S, what="the burst to be handled")
+        values = summary()
+        skips = [{kv.key: kv.value for kv in s.values} for a in peer.diagnostics for s in a.status
+                 if s.name.endswith(": queue")]
+        peer.spin_until(lambda: len(peer.decay) == int(values["processed"]), timeout=TIMEOUT_S, what="decay rates")
+    finally:
+        peer.close()
+        _terminate(process)
+        stop(process)
+    processed, skipped = int(values["processed"]), int(values["skipped"])
+    assert processed + skipped == 60 and processed >= 1 and skipped > 0     # the burst outruns the processing
+    assert len(skips) == skipped and all(s["reason"].endswith("(queue_policy latest_only)") for s in skips)
+    # Every set is accounted for exactly once: decay rate or skip; all inputs are in the log.
+    handled = sorted(_stamps(peer.decay) + [int(s["stamp_ns"]) for s in skips])
+    assert handled == stamps
+    assert sum(r.topic == "/measurement_set" for r in bag.read_bag(log_dir)) == 60

@@ -309,17 +309,21 @@ class TrackConditionMonitor(Node):
                                              f"measurement set skipped: {reason}", values, identity))
 
     def _publish(self, *outputs: Output) -> None:
-        """Log, then publish each output; then flush the log (one set's records together)."""
+        """Log the outputs (one set's records together), flush them to the operating system, then
+        publish them: whatever a subscriber got is on disk even if the node is killed next."""
         with self._publish_lock:
             if self._log.closed:   # shut down while an estimation was still running
                 return
+            ready = []
             for output in outputs:
                 data = bag.serializer_for(output.type_name)(output.message)
                 publisher = self._output_publishers[output.topic]
                 self._log.write_serialized(publisher.topic_name, output.type_name, data, qos=self._log_qos)
-                if self.context.ok():      # after rclpy shutdown (SIGTERM) the log still gets it
-                    publisher.publish(data)
+                ready.append((publisher, data))
             self._log.flush()
+            if self.context.ok():          # after rclpy shutdown (SIGTERM) the log still gets them
+                for publisher, data in ready:
+                    publisher.publish(data)
 
     def _publish_summary(self) -> None:
         stats = self._intake.stats()
