@@ -198,13 +198,14 @@ def _kill_point(started: tuple, index: int, delay_s: float, n_sets: int) -> dict
     logged_decay = [convert.ns_from_stamp(r.message.header.stamp) for r in records if r.topic == "/decay_rate"]
     assert received_decay == logged_decay[:len(received_decay)]
     # 3. Processing is in order: the sets with a decay rate are the first ones logged, and each
-    #    processed set has its complete records (decay rate and status): no set half-written.
+    #    processed set has its complete records (decay rate and status), except at most the one
+    #    being written at the kill (its chunk cut: reindex keeps its complete records).
     input_stamps = [convert.ns_from_stamp(bag.deserializer_for(convert.MEASUREMENT_SET_TYPE)(d).header.stamp)
                     for d in inputs]
     assert logged_decay == input_stamps[:len(logged_decay)]
     measured = [int({kv.key: kv.value for kv in s.values}["stamp_ns"]) for r in records
                 if r.topic == "/diagnostics" for s in r.message.status if s.name.endswith(": measurement")]
-    assert measured == logged_decay
+    assert measured in (logged_decay, logged_decay[:-1])
     metadata = yaml.safe_load((log_dir / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert metadata["message_count"] == len(records)
     assert metadata["relative_file_paths"] == [p.name for p in mcap_files(log_dir)]
