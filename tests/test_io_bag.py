@@ -148,7 +148,7 @@ def test_rosbags_reads_our_bags(tmp_path, layout):
     assert estimate.status == "no estimate available: estimation switched off (estimator none)"
     assert not estimate.estimate_available and np.isnan(estimate.pad_stiffness_vertical.value)
     diagnostics = [m for _, n, m in decoded if n == convert.DIAGNOSTIC_ARRAY_TYPE]
-    assert diagnostics[0].status[0].name == "track_condition_monitor: measurement"
+    assert diagnostics[0].status[0].name == "/track_condition_monitor: measurement"
 
 
 def test_we_read_bags_written_by_rosbags(tmp_path):

@@ -158,7 +158,7 @@ class ProcessorSettings:
     model_variant: str = "flexible_sleeper"
     fit_options: Mapping[str, Any] = field(default_factory=dict)
     level_floor_db: float = -15.0
-    node_name: str = "track_condition_monitor"
+    node_name: str = "/track_condition_monitor"   # fully qualified, as the node names its statuses
     diagnose_threshold_db: float = 0.0
     estimator: str = "fit"
 
