@@ -220,3 +220,18 @@ def test_limits_name_the_field_before_decoding():
     assert limits.check_serialized(b"\x00", limits.SetLimits())[1] is None
     with pytest.raises(ValueError, match="max_lines_per_frf"):
         limits.SetLimits(max_lines_per_frf=0)
+
+
+def test_reindex_of_a_single_cut_mcap_file(tmp_path):
+    path = tmp_path / "one.mcap"
+    with bag.BagWriter(path) as writer:
+        for i in range(10):
+            writer.write("/diagnostics", convert.DIAGNOSTIC_ARRAY_TYPE, _status(i))
+            writer.flush()
+        cut_at = path.stat().st_size            # everything flushed so far, no summary yet
+    path.write_bytes(path.read_bytes()[:cut_at])
+    assert not is_indexed(path)
+    [report] = reindex(path)
+    assert report.recovered and report.message_count == 10 and is_indexed(path)
+    assert foxglove_total(path)[0] == 10
+    assert [r.message.status[0].message for r in bag.read_bag(path)] == [f"status {i}" for i in range(10)]
