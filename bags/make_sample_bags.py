@@ -7,9 +7,15 @@ the exact receptances at the 29 EN 15461 positions (point FRF first) for a mid-s
 :func:`track_dyn_ros.io.synthetic.simulate_hammer_test` then adds what a measurement adds: a
 hammer whose force spectrum rolls off above the tip's cut-off and varies between impacts,
 accelerometer noise, H1 averaging over the impacts, and the resulting coherence (low far from
-the excitation and at high frequency, where the response sinks into the noise). Each bag holds
-``--sets`` independent repetitions of the test (fresh noise, one day apart), as accelerance,
-50 points per decade from 40 Hz to 8 kHz, and stays below 2 MB.
+the excitation and at high frequency, where the response sinks into the noise). Before the noise,
+every transfer FRF gets the position-to-position variability of a real track
+(:func:`track_dyn_ros.model.hammer_test.position_variability`, ``--variability`` dB per position,
+default 3 dB: no two positions see the same local support, which scatters 10 log10 of the
+measured decay rate by about 1 dB, as in the estimation tests), so a fit of the sample bags
+shows the misfit a real measurement gives rather than the noise floor alone. Each bag holds
+``--sets`` independent repetitions of the test (fresh variability and noise, one day apart: the
+fit treats the sets of a bag as independent), as accelerance, 50 points per decade from 40 Hz to
+8 kHz, and stays below 0.3 MB.
 
 Written as rosbag2 bag directories ``bags/track_{a,b}_{vertical,lateral}/`` (MCAP + metadata.yaml)
 on the topic ``/measurement_set``. Deterministic: the same seed gives the same bags.
@@ -32,7 +38,7 @@ from track_dyn_ros.model.measurement import Quantity
 
 HERE = Path(__file__).resolve().parent
 TOPIC = "/measurement_set"
-MAX_BAG_BYTES = 2_000_000
+MAX_BAG_BYTES = 300_000
 FIRST_STAMP_NS = 1_748_772_000_000_000_000       # 2025-06-01T10:00:00Z
 DAY_NS = 86_400_000_000_000
 
@@ -70,22 +76,30 @@ def write_sample_bag(path: Path, responses: ModelResponses, *, site_id: str, tra
                      sleeper_spacing_m: float, n_sets: int = 3, n_averages: int = 5,
                      acceleration_noise: float = 2e-4, hammer_cutoff_hz: float = 3000.0,
                      frequency_hz: np.ndarray | None = None, seed: int = 0,
-                     quantity: Quantity = Quantity.ACCELERANCE) -> dict:
+                     quantity: Quantity = Quantity.ACCELERANCE,
+                     variability_db: float = synthetic.POSITION_VARIABILITY_DB) -> dict:
     """Write one sample bag of ``n_sets`` simulated hammer tests (mid-span excitation) from the
-    exact receptances ``responses(f)``; returns a summary (path, size, sets, coherence range)."""
+    exact receptances ``responses(f)``, each transfer FRF with the position-to-position
+    variability ``variability_db`` (dB per position; 0: none); returns a summary (path, size,
+    sets, coherence range)."""
     f = frequencies_hz() if frequency_hz is None else np.asarray(frequency_hz, dtype=float)
     positions, exact = responses(f)
     if positions.ndim != 1 or exact.shape != (positions.size, f.size) or abs(positions[0]) > 1e-12:
         raise ValueError(f"model responses: need positions (n,) starting at 0 and receptance (n, {f.size}); "
                          f"got {positions.shape} and {exact.shape}")
+    if not (np.isfinite(variability_db) and variability_db >= 0):
+        raise ValueError(f"variability_db: must be a finite number >= 0 dB (got {variability_db!r})")
     rng = np.random.default_rng(seed)
     if path.exists():
         shutil.rmtree(path) if path.is_dir() else path.unlink()
     coherence_means = []
     with bag.BagWriter(path) as writer:
         for k in range(n_sets):
+            true = exact
+            if variability_db > 0:
+                true = exact * synthetic.position_variability(f, positions.size, variability_db, rng)
             measured, coherence = synthetic.simulate_hammer_test(
-                exact, f, n_averages=n_averages, acceleration_noise=acceleration_noise,
+                true, f, n_averages=n_averages, acceleration_noise=acceleration_noise,
                 hammer_cutoff_hz=hammer_cutoff_hz, rng=rng)
             mset = synthetic.measurement_set_from_receptance(
                 measured, f, positions, site_id=site_id, track_id=track_id, direction=direction,
@@ -145,6 +159,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--noise", type=float, default=2e-4,
                         help="accelerometer noise per spectral line relative to the hammer force, m/s^2 per N "
                              "(default 2e-4)")
+    parser.add_argument("--variability", type=float, default=synthetic.POSITION_VARIABILITY_DB,
+                        help="position-to-position variability of the transfer FRFs, dB per position "
+                             f"(default {synthetic.POSITION_VARIABILITY_DB:g}; 0: none)")
     parser.add_argument("--seed", type=int, default=2025, help="random seed (default 2025)")
     args = parser.parse_args(argv)
     unknown = [n for n in args.names if n not in SAMPLES and n not in DEMOS]
@@ -162,7 +179,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         summary = write_sample_bag(
             args.out_dir / name, responses, site_id=f"sample-{preset.replace('_', '-')}",
             track_id="up/left-rail", direction=direction, sleeper_spacing_m=spacing, n_sets=args.sets,
-            n_averages=args.averages, acceleration_noise=args.noise, seed=args.seed + i)
+            n_averages=args.averages, acceleration_noise=args.noise, seed=args.seed + i,
+            variability_db=args.variability)
         print(f"{summary['path']}: {summary['sets']} sets x {summary['positions']} FRFs x {summary['frequencies']} "
               f"lines, {summary['bytes'] / 1e6:.2f} MB; mean coherence {summary['coherence_point']:.3f} (point) "
               f"to {summary['coherence_farthest']:.3f} (farthest)")
