@@ -4,9 +4,16 @@ One column per direction; rows: decay rate (dB/m, log axis) per one-third-octave
 residual 10 log10(model) - 10 log10(measured) (dB) with the +-2 sigma band the fit assumed, the
 point-mobility level (dB re 1 m s^-1 N^-1) of every set (mid-span, above a sleeper), and its
 residual (dB).
+
+Each direction's legend and the estimates stand in a panel of their own beside the data, so
+nothing covers a curve. A fitted curve that several sets share (the same model at the same
+excitation point) is drawn and listed once. Bands whose measured decay rate rests on fewer than
+:data:`FEW_POSITIONS` positions (the point FRF included) are drawn with a hollow triangle and
+listed as such: their decay rate is barely determined.
 """
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import matplotlib
@@ -14,21 +21,36 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
 
-from track_dyn_ros.inverse.estimate import TrackEstimate  # noqa: E402
+from track_dyn_ros.inverse.estimate import SetResiduals, TrackEstimate  # noqa: E402
 
-__all__ = ["plot_fit", "estimate_caption"]
+__all__ = ["plot_fit", "fit_figure", "estimate_caption", "FEW_POSITIONS"]
 
-_SHORT = {
-    "pad_stiffness_vertical": ("k_pad,v", 1e-6, "MN/m"), "pad_stiffness_lateral": ("k_pad,l", 1e-6, "MN/m"),
-    "pad_loss_factor_vertical": ("eta_pad,v", 1.0, ""), "pad_loss_factor_lateral": ("eta_pad,l", 1.0, ""),
-    "ballast_stiffness_vertical": ("k_b,v", 1e-6, "MN/m2"), "ballast_stiffness_lateral": ("k_b,l", 1e-6, "MN/m2"),
-    "ballast_damping_vertical": ("c_b,v", 1e-3, "kNs/m2"), "ballast_damping_lateral": ("c_b,l", 1e-3, "kNs/m2"),
+#: A band's measured decay rate resting on fewer positions than this is marked (as the node's
+#: processor warns about it: io/processor.py MIN_POSITIONS_PER_BAND).
+FEW_POSITIONS = 3
+
+MOBILITY_UNIT = "dB re 1 m s⁻¹ N⁻¹"
+
+_SHORT = {   # name: (mathtext symbol, scale to the display unit, display unit)
+    "pad_stiffness_vertical": (r"$k_\mathrm{pad,v}$", 1e-6, "MN/m"),
+    "pad_stiffness_lateral": (r"$k_\mathrm{pad,l}$", 1e-6, "MN/m"),
+    "pad_loss_factor_vertical": (r"$\eta_\mathrm{pad,v}$", 1.0, ""),
+    "pad_loss_factor_lateral": (r"$\eta_\mathrm{pad,l}$", 1.0, ""),
+    "ballast_stiffness_vertical": (r"$k_\mathrm{b,v}$", 1e-6, "MN/m²"),
+    "ballast_stiffness_lateral": (r"$k_\mathrm{b,l}$", 1e-6, "MN/m²"),
+    "ballast_damping_vertical": (r"$c_\mathrm{b,v}$", 1e-3, "kN s/m²"),
+    "ballast_damping_lateral": (r"$c_\mathrm{b,l}$", 1e-3, "kN s/m²"),
 }
+_FEW_STYLE = {"marker": "v", "ms": 7, "mfc": "none", "mew": 1.3, "ls": "none"}
+_SHARED_COLOUR = "0.15"
 
 
 def estimate_caption(estimate: TrackEstimate, direction: str | None = None) -> str:
-    """One line per free parameter: 'k_pad,v = 401 +- 3 MN/m' (flags for non-identifiable)."""
+    """One line per free parameter: '$k_pad,v$ = 401 ± 3 MN/m' (flags for non-identifiable)."""
     lines = []
     for name in estimate.free:
         if direction is not None and not name.endswith(direction):
@@ -36,7 +58,7 @@ def estimate_caption(estimate: TrackEstimate, direction: str | None = None) -> s
         p = estimate.parameters[name]
         label, scale, unit = _SHORT[name]
         se = p.standard_error * scale
-        text = f"{label} = {p.value * scale:.4g}" + (f" ± {se:.2g}" if np.isfinite(se) else " ± inf")
+        text = f"{label} = {p.value * scale:.4g}" + (f" ± {se:.2g}" if np.isfinite(se) else " ± ∞")
         text += f" {unit}" if unit else ""
         if not p.identifiable:
             text += " (not identifiable)"
@@ -44,56 +66,132 @@ def estimate_caption(estimate: TrackEstimate, direction: str | None = None) -> s
     return "\n".join(lines)
 
 
-def plot_fit(estimate: TrackEstimate, path: str | Path, *, title: str | None = None, dpi: int = 110) -> Path:
-    """Write the PNG of ``estimate`` to ``path``; returns the path."""
-    path = Path(path)
+def _distinct(sets: Sequence[SetResiduals], x: str, y: str) -> list[list[int]]:
+    """Indices of ``sets`` grouped by identical curves (x, y) - e.g. the fitted model of sets
+    measured at the same excitation point."""
+    groups: list[list[int]] = []
+    for k, r in enumerate(sets):
+        xs, ys = getattr(r, x), getattr(r, y)
+        for g in groups:
+            first = sets[g[0]]
+            if (getattr(first, x).shape == xs.shape and np.allclose(getattr(first, x), xs, rtol=1e-12, atol=0)
+                    and np.allclose(getattr(first, y), ys, rtol=0, atol=1e-9)):
+                g.append(k)
+                break
+        else:
+            groups.append([k])
+    return [g for g in groups if getattr(sets[g[0]], x).size]
+
+
+def _set_name(label: str) -> str:
+    """'[0] vertical, mid-span' -> '[0]' (the set's number), else the label."""
+    return label.split(" ", 1)[0] if label.startswith("[") else label
+
+
+def _fitted(ax, sets: Sequence[SetResiduals], colours: Sequence[str], x: str, y: str, style: dict,
+            transform: Callable[[np.ndarray], np.ndarray] = np.asarray) -> None:
+    """One line per distinct fitted curve ``transform(y)`` against ``x``, labelled with the sets
+    it belongs to."""
+    for group in _distinct(sets, x, y):
+        r = sets[group[0]]
+        if len(group) == 1:
+            colour, label = colours[group[0]], f"fitted {r.label}"
+        else:
+            colour = _SHARED_COLOUR
+            label = f"fitted, sets {' '.join(_set_name(sets[k].label) for k in group)}"
+        ax.plot(getattr(r, x), transform(getattr(r, y)), color=colour, label=label, **style)
+
+
+def _legend(ax_legend, axes: Sequence, extra: Sequence = ()) -> None:
+    """The legend of ``axes`` (their labelled artists, each label once) in the panel ``ax_legend``."""
+    handles, labels = [], []
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    for h in extra:
+        handles.append(h)
+        labels.append(h.get_label())
+    if handles:
+        ax_legend.legend(handles, labels, loc="upper left", fontsize=7.5, frameon=False, borderaxespad=0.0)
+
+
+def fit_figure(estimate: TrackEstimate, *, title: str | None = None) -> Figure:
+    """The figure of ``estimate`` (see the module docstring); the caller saves or closes it."""
     directions = [d for d in estimate.directions if any(r.direction == d for r in estimate.residuals)]
     ncol = max(len(directions), 1)
-    fig, axes = plt.subplots(4, ncol, figsize=(6.4 * ncol, 10.5), squeeze=False, sharex="col",
-                             gridspec_kw={"height_ratios": [3, 1.2, 3, 1.2]})
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    fig = plt.figure(figsize=(9.4 * ncol, 10.5), layout="constrained")
+    grid = fig.add_gridspec(4, 2 * ncol, height_ratios=[3, 1.2, 3, 1.2], width_ratios=[1.0, 0.45] * ncol)
+    cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for c, direction in enumerate(directions):
-        ax_d, ax_dr, ax_m, ax_mr = axes[:, c]
+        ax_d = fig.add_subplot(grid[0, 2 * c])
+        ax_dr, ax_m, ax_mr = (fig.add_subplot(grid[row, 2 * c], sharex=ax_d) for row in (1, 2, 3))
+        legend_d, legend_m = fig.add_subplot(grid[0:2, 2 * c + 1]), fig.add_subplot(grid[2:4, 2 * c + 1])
         sets = [r for r in estimate.residuals if r.direction == direction]
+        colours = [cycle[k % len(cycle)] for k in range(len(sets))]
+        any_few = False
         for k, r in enumerate(sets):
-            colour = colours[k % len(colours)]
+            colour = colours[k]
             if r.band_centres_hz.size:
-                ax_d.semilogy(r.band_centres_hz, 10 ** (r.decay_measured_db / 10), "o", color=colour, ms=4,
-                              label=f"measured {r.label}")
-                ax_d.semilogy(r.band_centres_hz, 10 ** (r.decay_model_db / 10), "-", color=colour,
-                              label=f"fitted {r.label}")
-                ax_dr.plot(r.band_centres_hz, r.decay_residual_db, "o-", color=colour, ms=3)
+                few = np.asarray(r.positions_used) < FEW_POSITIONS
+                any_few |= bool(few.any())
+                measured = 10 ** (r.decay_measured_db / 10)
+                ax_d.plot(r.band_centres_hz[~few], measured[~few], "o", color=colour, ms=4,
+                          label=f"measured {r.label}")
+                ax_d.plot(r.band_centres_hz[few], measured[few], color=colour, **_FEW_STYLE)
+                ax_dr.plot(r.band_centres_hz, r.decay_residual_db, "-", color=colour, lw=1.0)
+                ax_dr.plot(r.band_centres_hz[~few], r.decay_residual_db[~few], "o", color=colour, ms=3)
+                ax_dr.plot(r.band_centres_hz[few], r.decay_residual_db[few], color=colour,
+                           **{**_FEW_STYLE, "ms": 5})
                 ax_dr.fill_between(r.band_centres_hz, -2 * r.decay_sigma_db, 2 * r.decay_sigma_db, color=colour,
                                    alpha=0.12, lw=0)
             if r.frequency_hz.size:
-                ax_m.semilogx(r.frequency_hz, r.mobility_measured_db, "-", color=colour, lw=1.0, alpha=0.8,
-                              label=f"measured {r.label}")
-                ax_m.semilogx(r.frequency_hz, r.mobility_model_db, "--", color=colour, lw=1.4,
-                              label=f"fitted {r.label}")
-                ax_mr.semilogx(r.frequency_hz, r.mobility_residual_db, "-", color=colour, lw=0.9)
+                ax_m.plot(r.frequency_hz, r.mobility_measured_db, "-", color=colour, lw=1.0, alpha=0.8,
+                          label=f"measured {r.label}")
+                ax_mr.plot(r.frequency_hz, r.mobility_residual_db, "-", color=colour, lw=0.9)
                 ax_mr.fill_between(r.frequency_hz, -2 * r.mobility_sigma_db, 2 * r.mobility_sigma_db, color=colour,
                                    alpha=0.12, lw=0)
+        _fitted(ax_d, sets, colours, "band_centres_hz", "decay_model_db", {"ls": "-", "lw": 1.4},
+                transform=lambda level_db: 10 ** (level_db / 10))
+        _fitted(ax_m, sets, colours, "frequency_hz", "mobility_model_db", {"ls": "--", "lw": 1.4})
+        band = Patch(color="0.5", alpha=0.25, lw=0, label="±2σ noise the fit assumed")
+        few_entry = [Line2D([], [], color="0.3", label=f"decay rate from < {FEW_POSITIONS} positions", **_FEW_STYLE)]
+        _legend(legend_d, [ax_d], [*(few_entry if any_few else []), band])
+        _legend(legend_m, [ax_m], [band])
+        caption = estimate_caption(estimate, direction)
+        if caption:
+            legend_d.text(0.0, 0.0, f"estimate ± standard error\n{caption}", transform=legend_d.transAxes,
+                          fontsize=8.5, va="bottom", ha="left", linespacing=1.5)
+        for panel in (legend_d, legend_m):
+            panel.set_axis_off()
+
         s = estimate.summary_by_direction.get(direction)
-        stats = "" if s is None else (f"10log10 decay: mean error {s.decay_mean_error_db:+.2f} dB, "
+        stats = "" if s is None else (f"10 log₁₀ decay rate: mean error {s.decay_mean_error_db:+.2f} dB, "
                                       f"std {s.decay_std_db:.2f} dB")
         ax_d.set_title(f"{direction}: decay rate\n{stats}", fontsize=10)
-        ax_d.set_ylabel("decay rate, dB/m")
         ax_d.set_xscale("log")
-        ax_d.legend(fontsize=7, loc="upper right")
-        ax_d.text(0.02, 0.03, estimate_caption(estimate, direction), transform=ax_d.transAxes, fontsize=8,
-                  va="bottom", family="monospace", bbox=dict(boxstyle="round", fc="white", alpha=0.8))
+        ax_d.set_yscale("log")
+        ax_d.set_ylabel("decay rate (dB/m)")
         ax_dr.axhline(0.0, color="k", lw=0.6)
-        ax_dr.set_ylabel("residual, dB")
+        ax_dr.set_ylabel("model − measured (dB)", fontsize=8)
         ax_m.set_title(f"{direction}: point mobility", fontsize=10)
-        ax_m.set_ylabel("mobility, dB re 1 m/(s N)")
-        ax_m.legend(fontsize=7, loc="lower left")
+        ax_m.set_ylabel(f"mobility ({MOBILITY_UNIT})")
         ax_mr.axhline(0.0, color="k", lw=0.6)
-        ax_mr.set_ylabel("residual, dB")
-        ax_mr.set_xlabel("frequency, Hz")
+        ax_mr.set_ylabel("model − measured (dB)", fontsize=8)
+        ax_mr.set_xlabel("frequency (Hz)")
         for ax in (ax_d, ax_dr, ax_m, ax_mr):
             ax.grid(True, which="both", alpha=0.3)
+        for ax in (ax_d, ax_dr, ax_m):
+            ax.tick_params(labelbottom=False)
     fig.suptitle(title or f"Track fit ({estimate.model_variant}): {estimate.status}"[:160], fontsize=10)
-    fig.tight_layout()
+    return fig
+
+
+def plot_fit(estimate: TrackEstimate, path: str | Path, *, title: str | None = None, dpi: int = 110) -> Path:
+    """Write the PNG of ``estimate`` to ``path``; returns the path."""
+    path = Path(path)
+    fig = fit_figure(estimate, title=title)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=dpi)
     plt.close(fig)
