@@ -10,6 +10,7 @@ import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 from track_dyn_ros.inverse.estimate import SetResiduals
+from track_dyn_ros.inverse.labels import ResidualLabel
 from track_dyn_ros.plots.discrepancy import plot_discrepancy
 from track_dyn_ros.plots.fit import FEW_POSITIONS, fit_figure, plot_fit
 
@@ -124,7 +125,7 @@ def test_bands_from_fewer_than_three_positions_are_marked(few_band):
 
 
 @pytest.mark.parametrize("directions", [("vertical",), ("vertical", "lateral")])
-def test_fit_legends_stay_off_the_data_and_units_are_symbols(directions, tmp_path):
+def test_fit_legends_stay_off_the_data_and_units_are_symbols(directions):
     sets = [_set(k, d, few_band=2) for d in directions for k in range(3)]
     fig = fit_figure(_estimate(sets, directions))
     try:
@@ -136,13 +137,16 @@ def test_fit_legends_stay_off_the_data_and_units_are_symbols(directions, tmp_pat
         assert any("MN/m²" in c and "kN s/m²" in c and "±" in c for c in captions)
     finally:
         plt.close(fig)
-    png = plot_fit(_estimate(sets, directions), tmp_path / "fit.png")
+
+
+def test_plot_fit_writes_a_png(tmp_path):
+    png = plot_fit(_estimate([_set(0)]), tmp_path / "fit.png")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_discrepancy_legend_stays_off_the_data(tmp_path, monkeypatch):
     bands = [50, 100, 200, 400, 800]
-    labels = [f"vertical/decay/{b}" for b in bands] + [f"vertical/mobility/{b}" for b in bands]
+    labels = [ResidualLabel("vertical", q, float(b)) for q in ("decay", "mobility") for b in bands]
     baseline = SimpleNamespace(labels=labels, residual_db=np.linspace(-3, 3, len(labels)))
     final = SimpleNamespace(labels=labels, residual_db=np.linspace(-0.3, 0.3, len(labels)))
     report = SimpleNamespace(baseline=baseline, final=final, effects_named=("hanging_sleepers",),
