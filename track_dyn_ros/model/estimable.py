@@ -26,7 +26,7 @@ class EstimableParameter:
     name: flat name (also the TrackEstimate message field); component, field: where it lives in
     TrackParameters (``getattr(track.<component>, <field>)``); direction: the response it mainly
     governs ('vertical' or 'lateral'); unit: SI unit string of the message; bounds: (low, high)
-    plausibility range, SI (not a prior); symbol: short plot symbol; plot_scale, plot_unit: the
+    plausibility range, SI (not a prior); symbol: plot symbol (matplotlib mathtext); plot_scale, plot_unit: the
     factor and unit used for display (e.g. 1e-6 and 'MN/m'); description: words for tables.
     """
 
@@ -63,14 +63,14 @@ def _entries() -> tuple[EstimableParameter, ...]:
         d, short = direction.value, direction.value[0]
         out += [
             EstimableParameter(f"pad_stiffness_{d}", "pad", f"stiffness_{d}", d, "N/m",
-                               (5e6, 5e9) if direction is Direction.VERTICAL else (1e6, 2e9), f"k_pad,{short}", 1e-6,
+                               (5e6, 5e9) if direction is Direction.VERTICAL else (1e6, 2e9), rf"$k_\mathrm{{pad,{short}}}$", 1e-6,
                                "MN/m", f"pad stiffness, {d} (per rail seat)"),
             EstimableParameter(f"pad_loss_factor_{d}", "pad", f"loss_factor_{d}", d, "1", (0.01, 1.5),
-                               f"η_pad,{short}", 1.0, "", f"pad loss factor, {d}"),
+                               rf"$\eta_\mathrm{{pad,{short}}}$", 1.0, "", f"pad loss factor, {d}"),
             EstimableParameter(f"ballast_stiffness_{d}", "ballast", f"stiffness_{d}", d, "N/m^2", (1e6, 2e9),
-                               f"k_b,{short}", 1e-6, "MN/m²", f"ballast stiffness, {d} (per m of sleeper)"),
+                               rf"$k_\mathrm{{b,{short}}}$", 1e-6, "MN/m²", f"ballast stiffness, {d} (per m of sleeper)"),
             EstimableParameter(f"ballast_damping_{d}", "ballast", f"damping_{d}", d, "N s/m^2", (1e2, 5e6),
-                               f"c_b,{short}", 1e-3, "kN s/m²", f"ballast damping, {d} (per m of sleeper)"),
+                               rf"$c_\mathrm{{b,{short}}}$", 1e-3, "kN s/m²", f"ballast damping, {d} (per m of sleeper)"),
         ]
     return tuple(out)
 

@@ -25,6 +25,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
+from track_dyn_ros.model.estimable import ESTIMABLE_BY_NAME  # noqa: E402
 from track_dyn_ros.inverse.estimate import SetResiduals, TrackEstimate  # noqa: E402
 
 __all__ = ["plot_fit", "fit_figure", "estimate_caption", "FEW_POSITIONS"]
@@ -35,16 +36,6 @@ FEW_POSITIONS = 3
 
 MOBILITY_UNIT = "dB re 1 m s⁻¹ N⁻¹"
 
-_SHORT = {   # name: (mathtext symbol, scale to the display unit, display unit)
-    "pad_stiffness_vertical": (r"$k_\mathrm{pad,v}$", 1e-6, "MN/m"),
-    "pad_stiffness_lateral": (r"$k_\mathrm{pad,l}$", 1e-6, "MN/m"),
-    "pad_loss_factor_vertical": (r"$\eta_\mathrm{pad,v}$", 1.0, ""),
-    "pad_loss_factor_lateral": (r"$\eta_\mathrm{pad,l}$", 1.0, ""),
-    "ballast_stiffness_vertical": (r"$k_\mathrm{b,v}$", 1e-6, "MN/m²"),
-    "ballast_stiffness_lateral": (r"$k_\mathrm{b,l}$", 1e-6, "MN/m²"),
-    "ballast_damping_vertical": (r"$c_\mathrm{b,v}$", 1e-3, "kN s/m²"),
-    "ballast_damping_lateral": (r"$c_\mathrm{b,l}$", 1e-3, "kN s/m²"),
-}
 _FEW_STYLE = {"marker": "v", "ms": 7, "mfc": "none", "mew": 1.3, "ls": "none"}
 _SHARED_COLOUR = "0.15"
 
@@ -53,10 +44,11 @@ def estimate_caption(estimate: TrackEstimate, direction: str | None = None) -> s
     """One line per free parameter: '$k_pad,v$ = 401 ± 3 MN/m' (flags for non-identifiable)."""
     lines = []
     for name in estimate.free:
-        if direction is not None and not name.endswith(direction):
+        entry = ESTIMABLE_BY_NAME[name]
+        if direction is not None and entry.direction != direction:
             continue
         p = estimate.parameters[name]
-        label, scale, unit = _SHORT[name]
+        label, scale, unit = entry.symbol, entry.plot_scale, entry.plot_unit
         se = p.standard_error * scale
         text = f"{label} = {p.value * scale:.4g}" + (f" ± {se:.2g}" if np.isfinite(se) else " ± ∞")
         text += f" {unit}" if unit else ""
