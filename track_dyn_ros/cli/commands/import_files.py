@@ -1,0 +1,97 @@
+"""``track-dyn import FILE... --out BAG``: UFF 58/58b (FRF, coherence, time records) and CSV
+(time series, FRFs) measurement files to a bag of measurement sets (docs/import.md).
+
+Prints the import summary: every record placed (file, record, unit -> set, role) or rejected
+(file, record, reason), and the notes (conversions, assumptions). Exit status 0 if at least one
+set was written, 1 if nothing could be imported, 2 for bad arguments."""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from track_dyn_ros.io.importer import ImportError_, ImportOptions, import_files, load_mapping, write_import_bag
+from track_dyn_ros.model.impact import ImpactError, ImpactSettings
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "import", help="measurement files (UFF 58/58b, CSV) to a bag of measurement sets",
+        description="Turn hammer-test files into a bag the other commands read: UFF dataset 58 FRF and "
+                    "coherence records (ASCII or binary 58b), UFF 58 time records and CSV time series (force + "
+                    "responses: impacts detected, windowed, double hits and overloads rejected, H1 and coherence), "
+                    "CSV FRFs. Positions from a mapping file (TOML or CSV) or the node labels.")
+    parser.add_argument("files", nargs="+", type=Path, help="UFF (.uff/.unv) and CSV (.csv) files")
+    parser.add_argument("--out", type=Path, required=True, help="output bag (directory, or a .mcap file)")
+    parser.add_argument("--mapping", type=Path, default=None,
+                        help="node -> position file (.toml or .csv; position_m or position_spans, direction)")
+    parser.add_argument("--sleeper-spacing", type=float, default=None, metavar="M", help="sleeper spacing, m")
+    parser.add_argument("--excitation-offset", type=float, default=None, metavar="M",
+                        help="excitation minus nearest sleeper position, m (default mid-span, reported)")
+    parser.add_argument("--excitation-node", default=None, help="node label of the excitation (hammer) point")
+    parser.add_argument("--excitation-position", type=float, default=None, metavar="M",
+                        help="excitation position along the track, m (default: the excitation node's, else 0)")
+    parser.add_argument("--direction", choices=("vertical", "lateral"), default=None,
+                        help="direction of all FRFs (default: mapping file, else the UFF direction codes)")
+    parser.add_argument("--site-id", default=None)
+    parser.add_argument("--track-id", default=None)
+    parser.add_argument("--averages", type=int, default=None,
+                        help="number of averages of FRF records that do not say (UFF has no such field)")
+    parser.add_argument("--frf-unit", default=None, help="declare the FRF unit (e.g. g/N) when a file lacks it")
+    parser.add_argument("--response-unit", default=None, help="declare the response unit of time records")
+    parser.add_argument("--force-unit", default=None, help="declare the force unit of time records")
+    parser.add_argument("--sample-rate", type=float, default=None, metavar="HZ",
+                        help="sample rate of CSV time series without a time column")
+    parser.add_argument("--quantity", choices=("accelerance", "mobility", "receptance"), default=None,
+                        help="quantity of the output sets (default: the point FRF's)")
+    impact = parser.add_argument_group("impact processing (time records)")
+    impact.add_argument("--force-full-scale", type=float, default=None, metavar="N",
+                        help="force channel full scale, N: samples within 1 %% of it reject the impact")
+    impact.add_argument("--response-full-scale", type=float, default=None,
+                        help="response channel full scale (SI unit of the response)")
+    impact.add_argument("--double-hit-ratio", type=float, default=0.10,
+                        help="reject an impact whose second force peak exceeds this fraction of the first (0.10)")
+    impact.add_argument("--overload-fraction", type=float, default=0.01,
+                        help="reject samples within this fraction of full scale (0.01)")
+    impact.add_argument("--pretrigger", type=float, default=0.005, metavar="S", help="pretrigger, s (0.005)")
+    impact.add_argument("--record-length", type=float, default=None, metavar="S",
+                        help="segment length per impact, s (default: the shortest impact spacing)")
+    impact.add_argument("--trigger-fraction", type=float, default=0.05,
+                        help="trigger at this fraction of the largest force (0.05)")
+    impact.add_argument("--exponential-window", type=float, default=None, metavar="END",
+                        help="exponential window on force and response ending at END (e.g. 0.05); adds a known "
+                             "decay rate, reported (default: none)")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    started = time.perf_counter()
+    try:
+        settings = ImpactSettings(double_hit_ratio=args.double_hit_ratio, overload_fraction=args.overload_fraction,
+                                  pretrigger_s=args.pretrigger, record_s=args.record_length,
+                                  trigger_fraction=args.trigger_fraction, exponential_end=args.exponential_window)
+        mapping = load_mapping(args.mapping, sleeper_spacing_m=args.sleeper_spacing) if args.mapping else None
+        options = ImportOptions(site_id=args.site_id, track_id=args.track_id, sleeper_spacing_m=args.sleeper_spacing,
+                                excitation_offset_m=args.excitation_offset, excitation_node=args.excitation_node,
+                                excitation_position_m=args.excitation_position, direction=args.direction,
+                                mapping=mapping, n_averages=args.averages, frf_unit=args.frf_unit,
+                                response_unit=args.response_unit, force_unit=args.force_unit,
+                                sample_rate_hz=args.sample_rate, force_full_scale_n=args.force_full_scale,
+                                response_full_scale=args.response_full_scale, impact=settings, quantity=args.quantity)
+        result = import_files(args.files, options)
+    except (ImportError_, ImpactError) as error:
+        print(f"track-dyn import: {error}", file=sys.stderr)
+        return 2
+    print(result.report.to_text())
+    if not result.sets:
+        print("track-dyn import: nothing imported (no measurement set could be built; see the rejections above)",
+              file=sys.stderr)
+        return 1
+    written = write_import_bag(result, args.out)
+    for mset in result.sets:
+        print(f"set {mset.site_id}/{mset.track_id} {mset.direction.value}: point FRF + {len(mset.transfers)} "
+              f"transfer(s), {mset.frequency_hz.size} lines {mset.frequency_hz[0]:g}-{mset.frequency_hz[-1]:g} Hz, "
+              f"{mset.quantity.value}, {mset.point.n_averages} average(s)")
+    print(f"wrote {len(result.sets)} measurement set(s) to {written} in {time.perf_counter() - started:.2f} s")
+    return 0
