@@ -14,8 +14,8 @@ Per record (a force channel and one or more response channels sampled together):
    next impact's segment start or to the end of its record, so that segments never overlap and
    all have one length, hence one frequency grid).
 2. **Rejection**, each with a reason naming the record and the impact:
-   *double hit*: outside the main pulse (from its start until |force| falls below
-   ``pulse_end_fraction`` of the peak) the segment's |force| exceeds ``double_hit_ratio`` (10 %)
+   *double hit*: outside the main pulse (around the trigger, until |force| falls below
+   ``pulse_end_fraction`` of the peak on either side) the segment's |force| exceeds ``double_hit_ratio`` (10 %)
    of the main peak; *overload*: a force or response sample of the segment within
    ``overload_fraction`` (1 %) of the declared full scale of its channel (no full scale declared:
    the check cannot be made and the result says so); *too short*: the segment would run past the
@@ -202,7 +202,9 @@ class ImpactResult:
     response unit per N; coherence (n_ch, nf); n_averages: accepted impacts; rejected: one entry
     per rejected impact; segment_s: segment length; exponential_tau_s (None: no exponential
     window) and exponential_decay_rate_1_per_s (1/tau, 0 without) the window's added decay;
-    warnings: things the user must know (e.g. the overload check not possible)."""
+    warnings: things the user must know (e.g. the overload check not possible);
+    force_autospectrum (nf,) and response_autospectrum (n_ch, nf): the averaged one-sided auto
+    spectra of the windowed channels (scipy ``scaling="spectrum"``: 2 |X|^2 / L^2 per impact)."""
 
     frequency_hz: np.ndarray
     h1: np.ndarray
@@ -214,6 +216,8 @@ class ImpactResult:
     sample_rate_hz: float
     exponential_tau_s: float | None
     warnings: tuple[str, ...] = field(default=())
+    force_autospectrum: np.ndarray | None = None
+    response_autospectrum: np.ndarray | None = None
 
     @property
     def exponential_decay_rate_1_per_s(self) -> float:
@@ -249,6 +253,8 @@ class _Impact:
     start: int        # first sample above the trigger
     pulse_end: int    # first sample after the peak below pulse_end_fraction of it
     peak: float
+    pulse_start: int  # first sample of the pulse: after the last one before the trigger below
+                      # pulse_end_fraction of the peak
 
 
 def _pulse_end(force: np.ndarray, start: int, peak_index: int, level: float) -> int:
@@ -277,8 +283,11 @@ def detect_impacts(force: np.ndarray, sample_rate_hz: float, trigger: float, set
         run_end = start + int(nxt[0]) if nxt.size else n
         peak_index = start + int(np.argmax(magnitude[start:max(run_end, start + 1)]))
         peak = float(magnitude[peak_index])
-        end = _pulse_end(magnitude, start, peak_index, settings.pulse_end_fraction * peak)
-        impacts.append(_Impact(record, len(impacts), start, end, peak))
+        level = settings.pulse_end_fraction * peak
+        end = _pulse_end(magnitude, start, peak_index, level)
+        quiet_before = np.flatnonzero(magnitude[:start] < level)
+        pulse_start = int(quiet_before[-1]) + 1 if quiet_before.size else 0
+        impacts.append(_Impact(record, len(impacts), start, end, peak, pulse_start))
         search_from = max(run_end + separation, end + 1)
     return impacts
 
@@ -357,7 +366,7 @@ def process_impact_records(records: Sequence[ImpactRecord], settings: ImpactSett
             continue
         force_seg = r.force[seg0:seg0 + length]
         outside = np.abs(force_seg).copy()
-        outside[imp.start - seg0:imp.pulse_end - seg0] = 0.0
+        outside[max(imp.pulse_start - seg0, 0):imp.pulse_end - seg0] = 0.0
         second = float(np.max(outside)) if outside.size else 0.0
         if second > settings.double_hit_ratio * imp.peak:
             at = (seg0 + int(np.argmax(outside))) / fs
@@ -437,4 +446,5 @@ def process_impact_records(records: Sequence[ImpactRecord], settings: ImpactSett
     acc = tuple((records[imp.record].name, imp.index) for imp, _ in accepted)
     return ImpactResult(frequency_hz=freq[keep], h1=h1, coherence=coherence, n_averages=len(accepted),
                         accepted=acc, rejected=tuple(rejected), segment_s=length / fs, sample_rate_hz=fs,
-                        exponential_tau_s=tau, warnings=tuple(warnings))
+                        exponential_tau_s=tau, warnings=tuple(warnings), force_autospectrum=gff[keep],
+                        response_autospectrum=gyy[:, keep])
