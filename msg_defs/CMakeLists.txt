@@ -23,6 +23,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/EstimatedParameter.msg"
   "msg/TrackEstimate.msg"
   "msg/DiscrepancyReport.msg"
+  "msg/ImpactRecord.msg"
   DEPENDENCIES std_msgs
 )
 

@@ -49,7 +49,7 @@ from track_dyn_ros.io.units import (
     parse_frf_unit,
     parse_response_unit,
 )
-from track_dyn_ros.model.impact import ImpactError, ImpactRecord, ImpactSettings, process_impact_records
+from track_dyn_ros.model.impact import ImpactError, ImpactRecord, ImpactSettings, process_positions
 from track_dyn_ros.model.measurement import (
     Direction,
     FrequencyResponse,
@@ -658,17 +658,19 @@ class _Importer:
             for channel in group:
                 by_response.setdefault((channel.node, channel.direction_code, channel.quantity), []).append(
                     (force, channel))
+        records_by_key = {
+            key: [ImpactRecord(force=f.data, responses=c.data[None, :], sample_rate_hz=1.0 / c.dt, name=c.source,
+                               force_full_scale=self.options.force_full_scale_n,
+                               response_full_scale=self.options.response_full_scale) for f, c in pairs]
+            for key, pairs in by_response.items()}
+        results = process_positions(records_by_key, self.options.impact,
+                                    channel_names={key: pairs[0][1].label for key, pairs in by_response.items()})
         for (node, code, quantity), pairs in by_response.items():
             label = pairs[0][1].label
             sources = "; ".join(c.source for _, c in pairs)
-            records = [ImpactRecord(force=f.data, responses=c.data[None, :], sample_rate_hz=1.0 / c.dt,
-                                    name=c.source, force_full_scale=self.options.force_full_scale_n,
-                                    response_full_scale=self.options.response_full_scale)
-                       for f, c in pairs]
-            try:
-                result = process_impact_records(records, self.options.impact, channel_names=[label])
-            except ImpactError as error:
-                self.reject(sources, f"no FRF from the time records: {error}")
+            result = results[(node, code, quantity)]
+            if isinstance(result, ImpactError):
+                self.reject(sources, f"no FRF from the time records: {result}")
                 continue
             self.impact_results[label] = result
             for rejected in result.rejected:

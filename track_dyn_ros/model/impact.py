@@ -54,8 +54,8 @@ Table 9.6): ``eps = sqrt(1 - gamma^2) / (|gamma| sqrt(2 n_d))``; in dB, ``20 log
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from collections.abc import Hashable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy import signal
@@ -68,6 +68,7 @@ __all__ = [
     "ImpactError",
     "detect_impacts",
     "process_impact_records",
+    "process_positions",
     "h1_magnitude_error",
     "h1_magnitude_error_db",
 ]
@@ -448,3 +449,32 @@ def process_impact_records(records: Sequence[ImpactRecord], settings: ImpactSett
                         accepted=acc, rejected=tuple(rejected), segment_s=length / fs, sample_rate_hz=fs,
                         exponential_tau_s=tau, warnings=tuple(warnings), force_autospectrum=gff[keep],
                         response_autospectrum=gyy[:, keep])
+
+
+def process_positions(records_by_position: Mapping[Hashable, Sequence[ImpactRecord]],
+                      settings: ImpactSettings | None = None,
+                      channel_names: Mapping[Hashable, str] | None = None) -> dict[Hashable, ImpactResult | ImpactError]:
+    """:func:`process_impact_records` for each position of a test, on ONE frequency grid: when
+    ``settings.record_s`` is not given, every position's segment is cut to the shortest natural
+    segment of all positions (a measurement set needs one grid). A position whose records give
+    no FRF maps to its :class:`ImpactError`."""
+    settings = settings or ImpactSettings()
+    names = channel_names or {}
+    results: dict[Hashable, ImpactResult | ImpactError] = {}
+    for key, records in records_by_position.items():
+        try:
+            results[key] = process_impact_records(records, settings, channel_names=[names.get(key, str(key))])
+        except ImpactError as error:
+            results[key] = error
+    good = {k: r for k, r in results.items() if isinstance(r, ImpactResult)}
+    if settings.record_s is None and good:
+        shortest = min(r.segment_s for r in good.values())
+        common = replace(settings, record_s=shortest)
+        for key, result in good.items():
+            if result.segment_s > shortest * (1 + 1e-12):
+                try:
+                    results[key] = process_impact_records(records_by_position[key], common,
+                                                          channel_names=[names.get(key, str(key))])
+                except ImpactError as error:
+                    results[key] = error
+    return results
