@@ -31,6 +31,7 @@ from std_msgs.msg import String
 from track_dyn_msgs.msg import DecayRate, DiscrepancyReport, MeasurementSet, TrackEstimate
 
 from track_dyn_ros.io import bag, convert
+from track_dyn_ros.io.impact_assembler import IMPACT_RECORD_TOPIC, IMPACT_RECORD_TYPE, ImpactAssembler
 from track_dyn_ros.io.processor import (
     DECAY_RATE_TOPIC,
     DIAGNOSE_REQUEST_TOPIC,
@@ -82,6 +83,9 @@ class TrackConditionMonitor(Node):
                         "(0 = only on a diagnose_request)"))
         self.declare_parameter("shutdown_timeout_s", 30.0, ParameterDescriptor(
             description="on shutdown, how long to wait for queued estimations to finish, s"))
+        self.declare_parameter("impact_topic", IMPACT_RECORD_TOPIC, ParameterDescriptor(
+            description="raw impact records (track_dyn_msgs/ImpactRecord) turned into measurement sets with "
+                        "the H1 code of track-dyn import; empty = not subscribed"))
 
         fit_options_text = self._param("fit_options")
         try:
@@ -128,6 +132,12 @@ class TrackConditionMonitor(Node):
             MeasurementSet, MEASUREMENT_SET_TOPIC, self._on_measurement_set, self.qos, raw=True)
         self._diagnose_subscription = self.create_subscription(
             String, DIAGNOSE_REQUEST_TOPIC, self._on_diagnose_request, self.qos)
+        self._impacts = ImpactAssembler(node_name=NODE_NAME)
+        if self._param("impact_topic"):
+            from track_dyn_msgs.msg import ImpactRecord
+            self._decode_impact = bag.deserializer_for(IMPACT_RECORD_TYPE)
+            self._impact_subscription = self.create_subscription(
+                ImpactRecord, self._param("impact_topic"), self._on_impact_record, self.qos, raw=True)
         self.get_logger().info(
             f"listening on {self._subscription.topic_name}; logging to {self.log_file}; estimator: "
             f"{'none (estimation switched off)' if estimator is None else estimator}")
@@ -156,6 +166,22 @@ class TrackConditionMonitor(Node):
             self.get_logger().warning(f"measurement set {who}: {'; '.join(result.warnings)}")
         self._last_request = result.request
         self._requests.put(("estimate", result.request))
+
+    def _on_impact_record(self, data: bytes) -> None:
+        """Raw impacts at one position: collected until the test is complete (io/impact_assembler.py);
+        the completed set goes through _on_measurement_set (and so is logged on measurement_set)."""
+        self._log.write_serialized(self._impact_subscription.topic_name, IMPACT_RECORD_TYPE, data,
+                                   log_time_ns=self.get_clock().now().nanoseconds, qos=self._bag_qos)
+        try:
+            result = self._impacts.add(self._decode_impact(data))
+        except Exception as error:  # noqa: BLE001 - undecodable bytes are reported, not fatal
+            result = self._impacts.reject_undecodable(f"{type(error).__name__}: {error}")
+        for output in result.outputs:
+            self._publish(output)
+        if result.error is not None:
+            self.get_logger().error(f"impact record rejected: {result.error}")
+        if result.measurement_set is not None:
+            self._on_measurement_set(bag.serializer_for(convert.MEASUREMENT_SET_TYPE)(result.measurement_set))
 
     def _on_diagnose_request(self, msg: String) -> None:
         """Diagnose the last accepted measurement set (msg.data: free text, logged as the reason)."""
