@@ -777,6 +777,7 @@ class _Importer:
         for name in names:
             position = _label_position(name, self.spacing)
             if position is not None:
+                frf.notes.append(f"position from the label {name!r}")
                 return position
         self.reject(frf.source, f"no position for node {' / '.join(repr(n) for n in names)}: not in the mapping "
                                 f"file and the label carries none (e.g. 'x=0.39m' or '0.5sp')")
