@@ -45,16 +45,12 @@ def make_frf_file(out: Path) -> Path:
 
 def make_impact_file(out: Path) -> Path:
     from track_dyn_ros.io.exporter import write_uff_time_records
-    from track_dyn_ros.model.impact_synthesis import Impact, impulse_response, model_grid, synthesize_record
+    from track_dyn_ros.model.impact_synthesis import Impact, synthesize_record, track_impulse_response
     from track_dyn_ros.model.track import TrackModel
 
     fs, spans = 4000.0, np.array([0.0, 1.0, 4.0])
     model = TrackModel.from_preset("track_a", "vertical", rail="beam", sleeper="mass", n_sleepers=21)
-    f = model_grid(fs, 1.0, 1500.0)
-    xe = model.mid_span_x()
-    accelerance = -(2 * np.pi * f[:, None]) ** 2 * model.receptance(
-        f, excitation_x=xe, response_x=xe + spans * model.sleeper_spacing)
-    impulse = impulse_response(accelerance, fs, 1.0, 1500.0)
+    _, _, impulse = track_impulse_response(model, spans, fs, 1.0, 1500.0)
     rng = np.random.default_rng(14)
     groups = []
     for j in range(spans.size):

@@ -37,7 +37,7 @@ def make_inputs(folder: Path) -> dict[str, list[str]]:
     from track_dyn_ros.io.exporter import mapping_toml, write_csv_frfs, write_uff_frfs, write_uff_time_records
     from track_dyn_ros.io.importer import ImportOptions, import_files, load_mapping
     from track_dyn_ros.model.decay import EN15461_POSITIONS_IN_SPANS
-    from track_dyn_ros.model.impact_synthesis import Impact, impulse_response, model_grid, synthesize_record
+    from track_dyn_ros.model.impact_synthesis import Impact, synthesize_record, track_impulse_response
     from track_dyn_ros.model.track import TrackModel
 
     sample = ROOT / "bags" / "sample_uff"
@@ -52,11 +52,7 @@ def make_inputs(folder: Path) -> dict[str, list[str]]:
     }
     fs, spans = 8000.0, np.asarray(EN15461_POSITIONS_IN_SPANS, float)
     model = TrackModel.from_preset("track_a", "vertical", rail="beam", sleeper="mass", n_sleepers=21)
-    f = model_grid(fs, 1.0, 2000.0)
-    xe = model.mid_span_x()
-    accelerance = -(2 * np.pi * f[:, None]) ** 2 * model.receptance(
-        f, excitation_x=xe, response_x=xe + spans * model.sleeper_spacing)
-    impulse = impulse_response(accelerance, fs, 1.0, 2000.0)
+    _, _, impulse = track_impulse_response(model, spans, fs, 1.0, 2000.0)
     rng = np.random.default_rng(0)
     groups = []
     for j in range(spans.size):

@@ -24,7 +24,7 @@ from track_dyn_ros.model.impact import (
     h1_magnitude_error_db,
     process_impact_records,
 )
-from track_dyn_ros.model.impact_synthesis import Impact, impulse_response, model_grid, synthesize_record
+from track_dyn_ros.model.impact_synthesis import Impact, synthesize_record, track_impulse_response
 
 FS = 8000.0            # Hz; 1/FS = 1.25e-4 s is exact in UFF's 6-digit header fields
 SEGMENT_S = 0.5
@@ -59,12 +59,8 @@ def half_power_peaks(f: np.ndarray, magnitude: np.ndarray) -> list[tuple[float, 
 def model():
     from track_dyn_ros.model.track import TrackModel
     track = TrackModel.from_preset("track_a", "vertical", rail="beam", sleeper="mass", n_sleepers=21)
-    f = model_grid(FS, 1.0, F_MAX_MODEL)
-    xe = track.mid_span_x()
-    receptance = track.receptance(f, excitation_x=xe, response_x=xe + SPANS * track.sleeper_spacing)
-    accelerance = -(2.0 * np.pi * f[:, None]) ** 2 * receptance          # (nf, n_pos)
-    return {"f": f, "A": accelerance, "spacing": track.sleeper_spacing,
-            "impulse": impulse_response(accelerance, FS, 1.0, F_MAX_MODEL)}
+    f, accelerance, impulse = track_impulse_response(track, SPANS, FS, 1.0, F_MAX_MODEL)   # (nf, n_pos)
+    return {"f": f, "A": accelerance, "spacing": track.sleeper_spacing, "impulse": impulse}
 
 
 def _hits(rng, n=N_IMPACTS, first=PRETRIGGER_S + 0.03):
@@ -218,7 +214,6 @@ def test_noise_on_both_channels_within_the_random_error(model):
                                             rng=6)], _settings())
     assert noisy.n_averages == clean.n_averages == N_IMPACTS
     sel, _ = _lines(noisy, model)
-    f = noisy.frequency_hz[sel]
     eps = h1_magnitude_error_db(noisy.coherence[:, sel], noisy.n_averages)
     delta = 20 * np.log10(np.abs(noisy.h1[:, sel]) / np.abs(clean.h1[:, sel]))
     good = noisy.coherence[:, sel] >= 0.9

@@ -16,7 +16,7 @@ from track_dyn_ros.io.impact_assembler import IMPACT_RECORD_TYPE, ImpactAssemble
 from track_dyn_ros.io.processor import DiagnosticLevel, MeasurementProcessor, ProcessorSettings
 from track_dyn_ros.model.hammer_test import single_wave_receptance
 from track_dyn_ros.model.impact import ImpactRecord, ImpactSettings, process_positions
-from track_dyn_ros.model.impact_synthesis import Impact, impulse_response, model_grid, synthesize_record
+from track_dyn_ros.model.impact_synthesis import Impact, receptance_impulse_response, synthesize_record
 
 FS = 8000.0
 SPACING = 0.6
@@ -25,10 +25,8 @@ SPANS = np.array([0.0, 0.5, 1.0, 2.0, 4.0, 8.0])
 
 @pytest.fixture(scope="module")
 def records():
-    f = model_grid(FS, 1.0, 2000.0)
-    receptance = single_wave_receptance(f, SPANS * SPACING, 1.0).T                  # (nf, n_pos)
-    accelerance = -(2 * np.pi * f[:, None]) ** 2 * receptance
-    impulse = impulse_response(accelerance, FS, 1.0, 2000.0)
+    _, _, impulse = receptance_impulse_response(lambda f: single_wave_receptance(f, SPANS * SPACING, 1.0), FS, 1.0,
+                                                2000.0)
     rng = np.random.default_rng(0)
     out = []
     for j in range(SPANS.size):

@@ -28,7 +28,7 @@ from track_dyn_ros.io.importer import ImportError_, ImportOptions, import_files,
 from track_dyn_ros.io.units import STANDARD_GRAVITY, UnitError, parse_frf_unit
 from track_dyn_ros.model.decay import measured_decay_rate
 from track_dyn_ros.model.impact import ImpactRecord, ImpactSettings, process_positions
-from track_dyn_ros.model.impact_synthesis import Impact, impulse_response, model_grid, synthesize_record
+from track_dyn_ros.model.impact_synthesis import Impact, receptance_impulse_response, synthesize_record
 from track_dyn_ros.model.measurement import Quantity
 
 REPO = Path(__file__).resolve().parents[1]
@@ -172,10 +172,9 @@ FS = 8000.0
 @pytest.fixture(scope="module")
 def impact_records():
     from track_dyn_ros.model.hammer_test import single_wave_receptance
-    f = model_grid(FS, 1.0, 2000.0)
     spans = np.array([0.0, 0.5, 1.0, 2.0])
-    accelerance = -(2 * np.pi * f[:, None]) ** 2 * single_wave_receptance(f, spans * 0.6, 1.0).T
-    impulse = impulse_response(accelerance, FS, 1.0, 2000.0)
+    _, _, impulse = receptance_impulse_response(lambda f: single_wave_receptance(f, spans * 0.6, 1.0), FS, 1.0,
+                                                2000.0)
     rng = np.random.default_rng(3)
     groups = []
     for j in range(spans.size):

@@ -3,28 +3,32 @@ node's decay rate, equal to what the same H1 code (io/impact_assembler.py, the i
 model.impact) gives offline; a malformed record gets an ERROR status naming the field."""
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
+from helpers.ros import Peer, domain_id, ros_env, stop
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from track_dyn_msgs.msg import ImpactRecord
-from test_ros_node import Peer, _domain_id, _start_node, _stop
 
 from track_dyn_ros.io import bag, convert
 from track_dyn_ros.io.impact_assembler import IMPACT_RECORD_TYPE, ImpactAssembler
 from track_dyn_ros.model.decay import measured_decay_rate
 from track_dyn_ros.model.hammer_test import single_wave_receptance
-from track_dyn_ros.model.impact_synthesis import Impact, impulse_response, model_grid, synthesize_record
+from track_dyn_ros.model.impact_synthesis import Impact, receptance_impulse_response, synthesize_record
 
 FS = 4000.0
 SPANS = np.array([0.0, 0.5, 1.0, 2.0, 4.0])
 SPACING = 0.6
 STAMP_S = 1_760_000_000
 
+pytestmark = pytest.mark.ros
+
 
 def _messages() -> list[dict]:
-    f = model_grid(FS, 1.0, 1500.0)
-    accelerance = -(2 * np.pi * f[:, None]) ** 2 * single_wave_receptance(f, SPANS * SPACING, 1.5).T
-    impulse = impulse_response(accelerance, FS, 1.0, 1500.0)
+    _, _, impulse = receptance_impulse_response(lambda f: single_wave_receptance(f, SPANS * SPACING, 1.5), FS, 1.0,
+                                                1500.0)
     rng = np.random.default_rng(1)
     out = []
     for j in range(SPANS.size):
@@ -45,8 +49,12 @@ def _messages() -> list[dict]:
 @pytest.fixture(scope="module")
 def node(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("ros_node_impacts")
-    domain = _domain_id(7)
-    process, log_dir, out_file = _start_node(tmp, "impacts", domain)
+    domain = domain_id(7)
+    log_dir = tmp / "impacts_log"
+    with open(tmp / "impacts.out", "w") as out:     # the node's default impact_topic: impact_record
+        process = subprocess.Popen([sys.executable, "-m", "track_dyn_ros.node", "--ros-args", "-p",
+                                    f"log_path:={log_dir}", "-p", "estimator:=none"],
+                                   stdout=out, stderr=subprocess.STDOUT, env=ros_env(domain))
     environment = pytest.MonkeyPatch()
     environment.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     peer = Peer(domain)
@@ -59,7 +67,7 @@ def node(tmp_path_factory):
     finally:
         peer.close()
         environment.undo()
-        _stop(process)
+        stop(process)
 
 
 def test_raw_impacts_give_the_offline_decay_rate(node):

@@ -22,7 +22,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-__all__ = ["ImpulseResponse", "impulse_response", "half_sine_pulse", "Impact", "synthesize_record"]
+__all__ = ["ImpulseResponse", "impulse_response", "receptance_impulse_response", "track_impulse_response",
+           "half_sine_pulse", "Impact",
+           "synthesize_record", "model_grid"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,6 +69,26 @@ def impulse_response(accelerance: Callable[[np.ndarray], np.ndarray] | np.ndarra
     keep = int(round(precursor_s * sample_rate_hz))
     h = np.concatenate([h[:, n - keep:], h[:, :n - keep]], axis=1)
     return ImpulseResponse(h=h, sample_rate_hz=sample_rate_hz, zero=keep)
+
+
+def receptance_impulse_response(receptance: Callable[[np.ndarray], np.ndarray], sample_rate_hz: float,
+                                duration_s: float, f_max_hz: float) -> tuple[np.ndarray, np.ndarray, ImpulseResponse]:
+    """Accelerances -omega^2 alpha of receptances ``receptance(f)`` ((n_pos, nf) m/N) on
+    :func:`model_grid`, and their impulse responses: (frequencies (nf,), accelerance (nf, n_pos),
+    :class:`ImpulseResponse`)."""
+    f = model_grid(sample_rate_hz, duration_s, f_max_hz)
+    accelerance = (-(2.0 * np.pi * f) ** 2 * np.asarray(receptance(f))).T
+    return f, accelerance, impulse_response(accelerance, sample_rate_hz, duration_s, f_max_hz)
+
+
+def track_impulse_response(track, spans: Sequence[float] | np.ndarray, sample_rate_hz: float, duration_s: float,
+                           f_max_hz: float) -> tuple[np.ndarray, np.ndarray, ImpulseResponse]:
+    """:func:`receptance_impulse_response` of a track model (``model.track.TrackModel``): mid-span
+    force, responses ``spans`` sleeper spacings towards +x."""
+    xe = track.mid_span_x()
+    x = xe + np.asarray(spans, float) * track.sleeper_spacing
+    return receptance_impulse_response(lambda f: track.receptance(f, excitation_x=xe, response_x=x).T,
+                                       sample_rate_hz, duration_s, f_max_hz)
 
 
 def half_sine_pulse(t: np.ndarray, start_s: float, duration_s: float, amplitude_n: float) -> np.ndarray:
