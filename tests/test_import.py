@@ -10,6 +10,7 @@ The real third-party file ../shared/data/uff/ (an m+p analyser's 58b export) is 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -215,6 +216,14 @@ def test_uff_time_records_to_h1(tmp_path, impact_records):
                                ImpactSettings(pretrigger_s=0.02))
     for j, frf in enumerate((mset.point, *mset.transfers)):
         assert np.allclose(frf.values, direct[j].h1[0], rtol=1e-9, atol=0)
+    assert "no exponential window" in result.report.placed[0]
+    # with the exponential window the added damping is stated for every FRF
+    windowed = import_files([path], replace(_time_options(), impact=ImpactSettings(pretrigger_s=0.02,
+                                                                                   exponential_end=0.05)))
+    segment = next(iter(windowed.impact_results.values())).segment_s
+    rate = -math.log(0.05) / segment                                  # 1/tau, tau from w(segment end) = 0.05
+    assert all(f"adds a decay rate of {rate:.4g} 1/s to every mode" in line and "not corrected" in line
+               for line in windowed.report.placed), windowed.report.placed[0]
 
 
 def test_csv_time_series_to_h1(tmp_path, impact_records):
