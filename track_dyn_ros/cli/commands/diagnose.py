@@ -8,13 +8,14 @@ import sys
 import time
 from pathlib import Path
 
-from track_dyn_ros.cli.commands import add_bag_argument
-from track_dyn_ros.io import bag, convert
+from track_dyn_ros.cli.commands import (add_bag_argument, add_command_parser, add_direction_argument,
+                                        add_track_preset_argument)
+from track_dyn_ros.io.measurement_sets import UnreadableBagError, valid_measurement_sets
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "diagnose", help="name the physical effect the model is missing (discrepancy workflow)",
+    parser = add_command_parser(
+        subparsers, "diagnose",
         description="Fit the baseline track model (Timoshenko beam rail, rigid mass sleepers, one pad "
                     "spring) to the measurement sets of a bag, compare the residuals with the "
                     "measurement noise, refit with each catalogued effect, and name the one that "
@@ -22,9 +23,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "are consistent with noise.")
     add_bag_argument(parser)
     parser.add_argument("--out", type=Path, default=Path("out/diagnose"), help="output directory")
-    parser.add_argument("--track-preset", default="track_a", help="fixed track properties and start values")
-    parser.add_argument("--direction", choices=("vertical", "lateral", "both"), default="both",
-                        help="which measurement sets to use (default: all)")
+    add_track_preset_argument(parser, help="fixed track properties and start values")
+    add_direction_argument(parser, help="which measurement sets to use (default: all)")
     parser.add_argument("--n-sleepers", type=int, default=61, help="sleepers in the model (default 61)")
     parser.add_argument("--threshold", type=float, default=10.0,
                         help="BIC decrease needed to accept an effect (default 10)")
@@ -35,14 +35,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _read_sets(path: Path, direction: str, index: int):
     per_direction: dict[str, list] = {}
-    for record in bag.read_bag(path):
-        if record.type_name != convert.MEASUREMENT_SET_TYPE:
-            continue
-        try:
-            mset = convert.measurement_set_from_msg(record.message)
-        except ValueError as error:
-            print(f"skipping a measurement set: {error}", file=sys.stderr)
-            continue
+    sets = valid_measurement_sets(
+        path, on_warning=lambda w: print(f"warning: {w}", file=sys.stderr),
+        on_skip=lambda e: print(f"skipping a measurement set: {e.error}", file=sys.stderr))
+    for mset in sets:
         per_direction.setdefault(mset.direction.value, []).append(mset)
     chosen = []
     for d, sets in sorted(per_direction.items()):
@@ -60,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         msets = _read_sets(args.bag, args.direction, args.set_index)
-    except (OSError, ValueError) as error:
+    except UnreadableBagError as error:
         print(f"track-dyn diagnose: cannot read {args.bag}: {error}", file=sys.stderr)
         return 2
     if not msets:

@@ -16,35 +16,34 @@ import argparse
 import json
 import math
 import sys
-import warnings
 from pathlib import Path
 from typing import Any, TextIO
 
-from track_dyn_ros.cli.commands import add_bag_argument, add_topic_filter
+from track_dyn_ros.cli.commands import (add_bag_argument, add_command_parser, add_direction_argument,
+                                        add_topic_filter, add_track_preset_argument)
 from track_dyn_ros.inverse.estimate import TrackEstimate
 from track_dyn_ros.inverse.node_estimator import fit_configuration
 from track_dyn_ros.inverse.fit import FitError, FitProgress, fit_track
 from track_dyn_ros.inverse.parameters import ESTIMABLE_PARAMETERS
-from track_dyn_ros.model.measurement import MeasurementError, MeasurementSet
+from track_dyn_ros.model.measurement import MeasurementSet
 from track_dyn_ros.model.parameters import ParameterError, load_parameters_file, load_preset
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "fit", help="estimate pad and ballast parameters from a bag of hammer tests",
+    parser = add_command_parser(
+        subparsers, "fit",
         description="Fit the coupled track model to the measurement sets of a bag (an .mcap file or a "
                     "rosbag2 directory): rail-pad and ballast stiffness and damping with standard errors, "
                     "95%% intervals, identifiability flags and residuals per band. Exit status 0 if the fit "
                     "converged, 1 if not or if there are no usable data, 2 if the bag or an option is bad.")
     add_bag_argument(parser)
-    parser.add_argument("--direction", choices=("vertical", "lateral", "both"), default="both",
-                        help="which measurement sets to fit (default both: all in the bag)")
+    add_direction_argument(parser, help="which measurement sets to fit (default both: all in the bag)")
     parser.add_argument("--out", type=Path, default=None,
                         help="directory for fit_estimate.json and fit.png")
     add_topic_filter(parser)
     track = parser.add_mutually_exclusive_group()
-    track.add_argument("--preset", default="track_a",
-                       help="parameter preset with the track's fixed properties and the start (default track_a)")
+    add_track_preset_argument(
+        track, help="parameter preset with the track's fixed properties and the start (default track_a)")
     track.add_argument("--parameters", type=Path, default=None,
                        help="a track parameter TOML file instead of a preset")
     parser.add_argument("--free", default=None,
@@ -105,22 +104,14 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
 def read_measurement_sets(path: Path, *, topic: str | None = None, err: TextIO = sys.stderr
                           ) -> list[MeasurementSet]:
     """The valid measurement sets of a bag, in file order (invalid ones are reported and skipped)."""
-    from track_dyn_ros.io import bag, convert   # the io layer: only the command needs it
+    from track_dyn_ros.io.measurement_sets import valid_measurement_sets   # the io layer
 
-    sets = []
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", bag.TruncatedBagWarning)
-        for k, record in enumerate(bag.read_bag(path)):
-            if record.type_name != convert.MEASUREMENT_SET_TYPE:
-                continue
-            if topic is not None and record.topic.lstrip("/") != topic.lstrip("/"):
-                continue
-            try:
-                sets.append(convert.measurement_set_from_msg(record.message, validate=True))
-            except MeasurementError as error:
-                print(f"track-dyn fit: skipping message {k} on {record.topic}: {error}", file=err)
+    caught: list[str] = []
+    sets = valid_measurement_sets(
+        path, topic=topic, on_warning=caught.append,
+        on_skip=lambda e: print(f"track-dyn fit: skipping message {e.index} on {e.record.topic}: {e.error}", file=err))
     for warning in caught:
-        print(f"warning: {warning.message}", file=err)
+        print(f"warning: {warning}", file=err)
     return sets
 
 
@@ -164,13 +155,14 @@ def run(args: argparse.Namespace) -> int:
     out, err = sys.stdout, sys.stderr
     try:
         config = _options(args)
-        base = load_parameters_file(args.parameters) if args.parameters else load_preset(args.preset)
+        base = load_parameters_file(args.parameters) if args.parameters else load_preset(args.track_preset)
     except (ValueError, ParameterError, OSError) as error:
         print(f"track-dyn fit: invalid option: {error}", file=err)
         return 2
+    from track_dyn_ros.io.measurement_sets import UnreadableBagError
     try:
         sets = read_measurement_sets(args.bag, topic=args.topic, err=err)
-    except (OSError, ValueError) as error:        # BagFormatError is a ValueError
+    except UnreadableBagError as error:
         print(f"track-dyn fit: cannot read {args.bag}: {error}", file=err)
         return 2
     if args.direction != "both":

@@ -10,15 +10,14 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-import warnings
 
-from track_dyn_ros.cli.commands import add_bag_argument
-from track_dyn_ros.io import bag, convert
+from track_dyn_ros.cli.commands import add_bag_argument, add_command_parser
+from track_dyn_ros.io.measurement_sets import UnreadableBagError, read_measurement_sets
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "play", help="publish a bag's measurement sets for a running node",
+    parser = add_command_parser(
+        subparsers, "play",
         description="Publish the measurement sets of a bag (an .mcap file or a rosbag2 directory) on "
                     "their recorded topic, respecting the recorded timing (scaled by --rate) or as fast "
                     "as possible (--fast).")
@@ -40,15 +39,14 @@ def run(args: argparse.Namespace) -> int:
     if not args.fast and not args.rate > 0:
         print("track-dyn play: --rate must be > 0", file=sys.stderr)
         return 2
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", bag.TruncatedBagWarning)
-        try:
-            records = [r for r in bag.read_bag(args.bag) if r.type_name == convert.MEASUREMENT_SET_TYPE]
-        except (OSError, bag.BagFormatError) as error:
-            print(f"track-dyn play: cannot read {args.bag}: {error}", file=sys.stderr)
-            return 2
+    caught: list[str] = []
+    try:
+        records = [entry.record for entry in read_measurement_sets(args.bag, on_warning=caught.append)]
+    except UnreadableBagError as error:
+        print(f"track-dyn play: cannot read {args.bag}: {error}", file=sys.stderr)
+        return 2
     for warning in caught:
-        print(f"warning: {warning.message}", file=sys.stderr)
+        print(f"warning: {warning}", file=sys.stderr)
     if not records:
         print(f"track-dyn play: {args.bag} holds no track_dyn_msgs/msg/MeasurementSet message", file=sys.stderr)
         return 1

@@ -7,12 +7,12 @@ import datetime
 import json
 import os
 import sys
-import warnings
 from pathlib import Path
 from typing import Any, TextIO
 
-from track_dyn_ros.cli.commands import add_bag_argument, add_topic_filter
+from track_dyn_ros.cli.commands import add_bag_argument, add_command_parser, add_topic_filter, add_track_preset_argument
 from track_dyn_ros.io import bag, convert
+from track_dyn_ros.io.measurement_sets import UnreadableBagError, read_measurement_sets
 from track_dyn_ros.io.processor import (
     DiagnosticLevel,
     MeasurementProcessor,
@@ -23,8 +23,8 @@ from track_dyn_ros.io.processor import (
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "replay", help="process a recorded bag offline (validation, decay rates, estimates)",
+    parser = add_command_parser(
+        subparsers, "replay",
         description="Process the measurement sets of a recorded bag (an .mcap file or a rosbag2 "
                     "directory) exactly as the track_condition_monitor node does, print a summary, "
                     "and optionally write every input and output to a new bag. Exit status 0 if every "
@@ -33,7 +33,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", type=Path, default=None,
                         help="write inputs and outputs here (a .mcap file, or a bag directory otherwise)")
     add_topic_filter(parser)
-    parser.add_argument("--track-preset", default="track_a", help="preset the fit starts from (default track_a)")
+    add_track_preset_argument(parser, help="preset the fit starts from (default track_a)")
     parser.add_argument("--model-variant", default="flexible_sleeper", help="model variant to fit")
     parser.add_argument("--fit-options", default="{}", help="fit options as a JSON object")
     parser.add_argument("--level-floor-db", type=float, default=-15.0,
@@ -42,10 +42,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="'fit' the track model to every set (default) or 'none' (decay rates only)")
     parser.add_argument("--quiet", action="store_true", help="print only the final summary line")
     parser.set_defaults(func=run)
-
-
-def _topic_matches(topic: str, wanted: str | None) -> bool:
-    return wanted is None or topic.lstrip("/") == wanted.lstrip("/")
 
 
 def _stamp_text(stamp_ns: int) -> str:
@@ -89,22 +85,6 @@ def _print_result(index: int, result: ProcessResult, estimate: dict[str, Any] | 
               f"std {estimate['fit_std_db']:.2f} dB", file=out)
 
 
-class _UnreadableBag(Exception):
-    """Reading the input failed (as opposed to, say, writing the summary to a closed pipe)."""
-
-
-def _records(path: Path):
-    iterator = iter(bag.read_bag(path))
-    while True:
-        try:
-            record = next(iterator)
-        except StopIteration:
-            return
-        except (OSError, bag.BagFormatError) as error:
-            raise _UnreadableBag(str(error)) from error
-        yield record
-
-
 def run(args: argparse.Namespace) -> int:
     out = sys.stdout
     try:
@@ -120,31 +100,29 @@ def run(args: argparse.Namespace) -> int:
     processor = MeasurementProcessor(settings, estimator=default_estimator(settings))
     writer = bag.BagWriter(args.out) if args.out is not None else None
     count = rejected = 0
+    caught: list[str] = []
     try:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always", bag.TruncatedBagWarning)
-            try:
-                for record in _records(args.bag):
-                    if record.type_name != convert.MEASUREMENT_SET_TYPE or not _topic_matches(record.topic, args.topic):
-                        continue
-                    count += 1
-                    result, outputs = processor.process_all(record.message)
-                    rejected += result.error is not None
-                    if writer is not None:
-                        writer.write_serialized(record.topic, record.type_name, record.data,
-                                                log_time_ns=record.log_time_ns, publish_time_ns=record.publish_time_ns)
-                        for output in outputs:
-                            writer.write(output.topic, output.type_name, output.message,
-                                         log_time_ns=record.log_time_ns, publish_time_ns=output.stamp_ns)
-                    estimate = next((dict(o.message) for o in outputs if o.type_name == convert.TRACK_ESTIMATE_TYPE),
-                                    None)
-                    if not args.quiet:
-                        _print_result(count, result, estimate, out)
-            except _UnreadableBag as error:
-                print(f"track-dyn replay: cannot read {args.bag}: {error}", file=sys.stderr)
-                return 2
+        try:
+            for entry in read_measurement_sets(args.bag, topic=args.topic, on_warning=caught.append):
+                record = entry.record
+                count += 1
+                result, outputs = processor.process_all(record.message)
+                rejected += result.error is not None
+                if writer is not None:
+                    writer.write_serialized(record.topic, record.type_name, record.data,
+                                            log_time_ns=record.log_time_ns, publish_time_ns=record.publish_time_ns)
+                    for output in outputs:
+                        writer.write(output.topic, output.type_name, output.message,
+                                     log_time_ns=record.log_time_ns, publish_time_ns=output.stamp_ns)
+                estimate = next((dict(o.message) for o in outputs if o.type_name == convert.TRACK_ESTIMATE_TYPE),
+                                None)
+                if not args.quiet:
+                    _print_result(count, result, estimate, out)
+        except UnreadableBagError as error:
+            print(f"track-dyn replay: cannot read {args.bag}: {error}", file=sys.stderr)
+            return 2
         for warning in caught:
-            print(f"warning: {warning.message}", file=sys.stderr)
+            print(f"warning: {warning}", file=sys.stderr)
     except BrokenPipeError:        # the reader of the summary went away (e.g. `| head`)
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
