@@ -6,9 +6,10 @@ import pytest
 from track_dyn_ros.model import quad8
 from track_dyn_ros.model.section import (
     MESH_DENSITIES, MeshDensity, Rail56E1Profile, RailSection, build_rail_section,
-    pad_spring_layout, plot_section, prandtl_torsion_constant, rail_56e1, saint_venant_torsion,
+    pad_spring_layout, prandtl_torsion_constant, rail_56e1, saint_venant_torsion,
     tributary_widths,
 )
+from track_dyn_ros.plots.section import plot_section
 
 MESHES = ("mesh1", "mesh2", "fine")
 HEIGHT, HEAD_WIDTH, FOOT_WIDTH, WEB = 0.15875, 0.06985, 0.1397, 0.020

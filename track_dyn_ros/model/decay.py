@@ -32,6 +32,7 @@ from typing import Sequence
 import numpy as np
 
 from track_dyn_ros.model.measurement import Direction, MeasurementSet, parse_direction
+from track_dyn_ros.model.reprs import short_repr
 
 __all__ = [
     "EN15461_POSITIONS_IN_SPANS",
@@ -90,6 +91,11 @@ class DecayRate:
     positions_m: np.ndarray | None = None
     relative_levels_db: np.ndarray | None = None
     level_floor_db: float | None = None
+
+    def __repr__(self) -> str:
+        c = np.asarray(self.band_centres_hz, float)
+        bands = f"{c.size} bands {c[0]:g}-{c[-1]:g} Hz" if c.size else "no bands"
+        return short_repr(self, self.direction.value, self.source, bands)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "direction", parse_direction(self.direction))

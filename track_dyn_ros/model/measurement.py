@@ -21,6 +21,8 @@ from typing import Any, Iterable
 
 import numpy as np
 
+from track_dyn_ros.model.reprs import frequency_span, short_repr
+
 __all__ = [
     "Direction",
     "Quantity",
@@ -136,6 +138,12 @@ class FrequencyResponse:
     response_position_m: float = 0.0
     direction: Direction = Direction.VERTICAL
     rail_point: str = "head_top_centre"
+
+    def __repr__(self) -> str:
+        return short_repr(self, self.quantity.value, self.direction.value, frequency_span(self.frequency_hz),
+                          f"x {self.excitation_position_m:g} -> {self.response_position_m:g} m",
+                          "with coherence" if self.coherence is not None else "",
+                          f"{self.n_averages} averages")
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "frequency_hz", _as_array(self.frequency_hz, float, "frequency_hz"))
@@ -254,6 +262,14 @@ class MeasurementSet:
 
     # Positions are taken as equal within this tolerance, m (well below any sensor spacing).
     POSITION_TOLERANCE_M = 1e-6
+
+    def __repr__(self) -> str:
+        frf = self.point if self.point is not None else (self.transfers[0] if self.transfers else None)
+        return short_repr(self, repr("/".join(p for p in (self.site_id, self.track_id) if p)), self.direction.value,
+                          "point FRF" if self.point is not None else "no point FRF",
+                          f"{len(self.transfers)} transfers",
+                          f"{frf.quantity.value}, {frequency_span(frf.frequency_hz)}" if frf is not None else "",
+                          f"spacing {self.sleeper_spacing_m:g} m, offset {self.excitation_offset_m:g} m")
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "direction", parse_direction(self.direction))

@@ -5,6 +5,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from track_dyn_ros.model.reprs import scalar_fields_repr
+
 
 @dataclass(frozen=True, kw_only=True)
 class RailPad:
@@ -26,6 +28,9 @@ class RailPad:
     frequency_exponent: float = 0.0
     reference_frequency_hz: float = 100.0
     stiffness_table: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+
+    def __repr__(self) -> str:
+        return scalar_fields_repr(self)
 
     def __post_init__(self) -> None:
         for name in ("stiffness_vertical", "stiffness_lateral"):

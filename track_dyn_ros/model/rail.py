@@ -19,6 +19,7 @@ import numpy as np
 
 from track_dyn_ros.model import quad8
 from track_dyn_ros.model.beam_rail import BeamRail, timoshenko_rail
+from track_dyn_ros.model.reprs import short_repr
 from track_dyn_ros.model.section import RailSection, pad_spring_layout, rail_56e1
 from track_dyn_ros.model.waveguide import (DEFAULT_N_WAVES, FreeRailWaves, WaveguideMatrices,
                                            solve_free_waves)
@@ -78,6 +79,10 @@ class FERail(_WavesMixin):
     section: RailSection
     material: IsotropicMaterial
     description: str = "2.5D FE rail"
+
+    def __repr__(self) -> str:
+        return short_repr(self, repr(self.description), f"{self.section.n_dofs} DOF",
+                          f"loss_factor={self.material.loss_factor:g}")
 
     @classmethod
     def rail_56e1(cls, *, mesh: str = "mesh1", youngs_modulus: float = 210e9,
@@ -169,6 +174,10 @@ class BeamRailModel(_WavesMixin):
     beam: BeamRail
     section: RailSection = field(default_factory=lambda: rail_56e1("mesh1"))
     description: str = "Timoshenko beam rail"
+
+    def __repr__(self) -> str:
+        return short_repr(self, repr(self.description), f"{self.beam.n_dofs} DOF ({', '.join(self.beam.dof_names)})",
+                          f"forces on section {self.section.name!r}")
 
     @classmethod
     def rail_56e1(cls, *, youngs_modulus: float = 210e9, poisson_ratio: float = 0.3,

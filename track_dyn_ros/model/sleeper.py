@@ -62,6 +62,8 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
+
+from track_dyn_ros.model.reprs import scalar_fields_repr
 import scipy.linalg as la
 
 __all__ = ["SleeperModel", "FlexibleSleeper", "MassSleeper"]
@@ -146,6 +148,9 @@ class FlexibleSleeper:
     ballast_damping_vertical: float = 0.0
     ballast_stiffness_lateral: float = 0.0
     ballast_damping_lateral: float = 0.0
+
+    def __repr__(self) -> str:
+        return scalar_fields_repr(self)
 
     def __post_init__(self) -> None:
         for name in ("length", "youngs_modulus", "shear_modulus", "density", "height", "area",
@@ -417,6 +422,9 @@ class MassSleeper:
     damping_vertical: float
     stiffness_lateral: float
     damping_lateral: float
+
+    def __repr__(self) -> str:
+        return scalar_fields_repr(self)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "mass", _positive("mass", self.mass))

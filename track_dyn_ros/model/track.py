@@ -18,6 +18,7 @@ from track_dyn_ros.model.decay import DecayRate, EN15461_POSITIONS_IN_SPANS, dec
 from track_dyn_ros.model.pad import RailPad
 from track_dyn_ros.model.parameters import TrackParameters, load_preset
 from track_dyn_ros.model.rail import BeamRailModel, FERail, RailModel
+from track_dyn_ros.model.reprs import compact_track_repr, frequency_span, short_repr
 from track_dyn_ros.model.sleeper import FlexibleSleeper, MassSleeper
 from track_dyn_ros.model.waveguide import DEFAULT_N_WAVES, FreeRailWaves, default_frequencies
 
@@ -58,6 +59,9 @@ class TrackModel:
     sleeper_spacing: float = 0.6
     description: str = ""
     _cache: dict = field(default_factory=dict, repr=False)
+
+    def __repr__(self) -> str:
+        return compact_track_repr(self)
 
     def __post_init__(self) -> None:
         if self.direction not in ("vertical", "lateral"):
@@ -254,6 +258,10 @@ class TrackResponse:
     transfer_receptance: np.ndarray
     point_mobility_mid_span: np.ndarray
     point_mobility_above_sleeper: np.ndarray
+
+    def __repr__(self) -> str:
+        return short_repr(self, self.direction, frequency_span(self.frequencies_hz),
+                          f"{len(self.positions_m)} positions")
 
     def decay_rate(self, *, level_floor_db: float | None = -15.0, bands=None) -> DecayRate:
         return decay_rate(self.frequencies_hz, self.transfer_receptance, self.positions_m,

@@ -1,0 +1,49 @@
+"""The model API: exported from track_dyn_ros.model (loaded on first use), compact reprs, and the
+waveguide package's public names where they always were."""
+import subprocess
+import sys
+
+import numpy as np
+
+import track_dyn_ros.model as model
+from track_dyn_ros.io import synthetic
+from track_dyn_ros.model.decay import measured_decay_rate
+
+
+def test_every_exported_name_resolves_to_its_defining_module():
+    for name in model.__all__:
+        obj = getattr(model, name)
+        assert obj.__module__.startswith("track_dyn_ros.model."), name
+    assert model.TrackModel is __import__("track_dyn_ros.model.track", fromlist=["x"]).TrackModel
+
+
+def test_importing_the_model_package_loads_no_submodule():
+    code = "import sys, track_dyn_ros.model; print(sorted(m for m in sys.modules if m.startswith(('numpy', 'track_dyn_ros.model.'))))"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0 and proc.stdout.strip() == "[]", proc.stdout + proc.stderr
+
+
+def test_waveguide_names_are_importable_from_the_package():
+    from track_dyn_ros.model.waveguide import (CACHE_VERSION, DEFAULT_N_WAVES, FreeRailWaves, SymmetryBlock,  # noqa: F401
+                                               WaveguideMatrices, axial_kernel, default_cache_dir,
+                                               default_frequencies, default_workers, dispersion_frequencies,
+                                               solve_free_waves, symmetry_blocks)
+    assert default_frequencies().size == 116
+
+
+def test_reprs_are_short_and_name_the_key_sizes():
+    track = model.TrackModel.from_preset("track_a", "vertical")
+    text = repr(track)
+    assert len(text) < 2000, len(text)
+    assert text.startswith("TrackModel('vertical', FERail(") and "131 supports" in text and "207 DOF" in text
+    waves = track.rail.waves(np.array([100.0, 200.0]), 10, cache=False)
+    assert repr(waves) == "FreeRailWaves(2 lines 100-200 Hz, 10 waves, 207 DOF)"
+    response = track.evaluate(np.geomspace(100, 1000, 5))
+    assert repr(response) == "TrackResponse(vertical, 5 lines 100-1000 Hz, 29 positions)"
+    beam = model.TrackModel.from_preset("track_b", "lateral", rail="beam", sleeper="mass", pad_config="one")
+    assert len(repr(beam)) < 2000 and "BeamRailModel(" in repr(beam) and "MassSleeper" in repr(beam)
+    assert len(repr(track.supports[0])) < 1000 and "FlexibleSleeper(length=2.5" in repr(track.supports[0])
+    mset = synthetic.analytic_measurement_set()
+    assert len(repr(mset)) < 300 and "28 transfers" in repr(mset) and "27 lines 100-2000 Hz" in repr(mset)
+    assert repr(mset.point).startswith("FrequencyResponse(mobility, vertical, 27 lines")
+    assert repr(measured_decay_rate(mset)).startswith("DecayRate(vertical, measured, ")
