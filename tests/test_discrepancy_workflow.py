@@ -94,6 +94,7 @@ def demo_report(tmp_path_factory):
     return out, proc.stdout
 
 
+@pytest.mark.slow
 def test_diagnose_names_the_hidden_effect_of_the_demo_bag(demo_report):
     out, stdout = demo_report
     data = json.loads((out / "discrepancy.json").read_text())
@@ -104,6 +105,7 @@ def test_diagnose_names_the_hidden_effect_of_the_demo_bag(demo_report):
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
 def test_processor_diagnoses_when_the_residual_exceeds_the_threshold():
     def poor_fit(measurement_set, decay_rate, *, settings):
         return {"status": "ok", "estimate_available": True, "fit_rms_db": 4.0,

@@ -98,6 +98,7 @@ def test_noise_free_fit_recovers_the_truth_within_one_percent():
     pytest.param("track_b", "lateral", marks=pytest.mark.xfail(
         strict=True, reason="lateral ballast stiffness intervals of Track B are over-confident (6/10)")),
 ])
+@pytest.mark.slow
 def test_true_values_lie_in_the_reported_intervals(preset, direction):
     """Coverage of the 95 % intervals over 10 seeded noise draws: at least 9 of 10 per parameter
     (41 sleepers for the 20 fits)."""
