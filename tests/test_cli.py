@@ -54,10 +54,6 @@ def test_a_command_parser_is_built_only_for_the_command_that_runs():
     assert sub.choices["replay"].get_default("func") is None       # listed only
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "io/convert.py imports inverse.parameters for the unit strings, which imports inverse.fit and "
-    "scipy; the restructuring moves them into a light model/ registry (lead's part of issue 10): "
-    "remove this mark when that lands"))
 def test_replay_without_estimator_imports_no_optimiser(sample_bag):
     status, modules, stdout = _imported_by(["replay", str(sample_bag), "--estimator", "none", "--quiet"])
     assert status == 0 and "3 measurement set(s), 3 accepted" in stdout

@@ -8,7 +8,7 @@ The model API, importable from here (each name is loaded from its module on firs
     response = model.evaluate(default_frequencies())
     response.decay_rate()
 
-Modules: track (TrackModel, Support, TrackResponse), rail (FERail, BeamRailModel), sleeper
+Modules: spec (ModelSpec), track (TrackModel, Support, TrackResponse), rail (FERail, BeamRailModel), sleeper
 (FlexibleSleeper, MassSleeper), pad (RailPad), parameters (presets), measurement (MeasurementSet,
 FrequencyResponse), decay (EN 15461 decay rates), waveguide (free waves), section (56E1 meshes),
 hammer_test (synthetic hammer tests).
@@ -28,7 +28,8 @@ _EXPORTS = {
     "load_preset": "parameters", "load_parameters_file": "parameters", "load_sleeper_preset": "parameters",
     "available_presets": "parameters",
     "MeasurementSet": "measurement", "FrequencyResponse": "measurement", "MeasurementError": "measurement",
-    "Direction": "measurement", "Quantity": "measurement",
+    "Quantity": "measurement", "Direction": "direction",
+    "ModelSpec": "spec",
     "DecayRate": "decay", "decay_rate": "decay", "measured_decay_rate": "decay",
     "third_octave_bands": "decay",
     "FreeRailWaves": "waveguide", "default_frequencies": "waveguide", "solve_free_waves": "waveguide",

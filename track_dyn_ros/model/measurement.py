@@ -21,6 +21,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
+from track_dyn_ros.model.direction import Direction
 from track_dyn_ros.model.reprs import frequency_span, short_repr
 
 __all__ = [
@@ -33,13 +34,6 @@ __all__ = [
     "parse_quantity",
     "conversion_factor",
 ]
-
-
-class Direction(str, Enum):
-    """Direction of the force and the response."""
-
-    VERTICAL = "vertical"
-    LATERAL = "lateral"
 
 
 class Quantity(str, Enum):

@@ -8,7 +8,6 @@ EN 15461 decay rates by the receptance coupling of :mod:`coupling`.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from functools import lru_cache
 from typing import Sequence
 
 import numpy as np
@@ -16,14 +15,13 @@ import numpy as np
 from track_dyn_ros.model.coupling import solve_coupled
 from track_dyn_ros.model.decay import DecayRate, EN15461_POSITIONS_IN_SPANS, decay_rate
 from track_dyn_ros.model.pad import RailPad
-from track_dyn_ros.model.parameters import TrackParameters, load_preset
-from track_dyn_ros.model.rail import BeamRailModel, FERail, RailModel
+from track_dyn_ros.model.direction import Direction
+from track_dyn_ros.model.kinds import rail_kind, sleeper_kind
+from track_dyn_ros.model.parameters import TrackParameters, _axis_name, load_preset
+from track_dyn_ros.model.rail import RailModel
 from track_dyn_ros.model.reprs import compact_track_repr, frequency_span, short_repr
-from track_dyn_ros.model.sleeper import FlexibleSleeper, MassSleeper
+from track_dyn_ros.model.spec import PAD_CONFIGURATIONS, ModelSpec
 from track_dyn_ros.model.waveguide import DEFAULT_N_WAVES, FreeRailWaves, default_frequencies
-
-#: Pad layouts across the foot (§4.3): see section.pad_spring_layout.
-PAD_CONFIGURATIONS = ("one", "three", "three_edges", "all")
 
 
 @dataclass(frozen=True)
@@ -64,8 +62,7 @@ class TrackModel:
         return compact_track_repr(self)
 
     def __post_init__(self) -> None:
-        if self.direction not in ("vertical", "lateral"):
-            raise ValueError(f"direction: expected 'vertical' or 'lateral', got {self.direction!r}")
+        object.__setattr__(self, "direction", Direction.of(self.direction).value)
         if self.pad_config not in PAD_CONFIGURATIONS:
             raise ValueError(f"pad_config: one of {PAD_CONFIGURATIONS}, got {self.pad_config!r}")
         if self.pad_lines < 1:
@@ -75,32 +72,34 @@ class TrackModel:
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def from_parameters(cls, params: TrackParameters, direction: str = "vertical", *,
-                        rail: str = "fe", sleeper: str = "flexible", mesh: str = "mesh1",
-                        pad_config: str = "three", pad_lines: int = 1,
-                        n_sleepers: int | None = None, n_waves: int | None = DEFAULT_N_WAVES,
-                        pad: RailPad | None = None, positions: Sequence[float] | None = None,
-                        ) -> "TrackModel":
-        """The paper's track: ``n_sleepers`` (default params.n_sleepers) equally spaced supports
-        centred on x = 0 (a sleeper at x = 0 for an odd count), identical pads and sleepers.
-        rail: 'fe' (2.5D FE, ``mesh``) or 'beam' (Timoshenko, §4.2); sleeper: 'flexible' or 'mass'."""
-        eta = params.rail_loss_factor_vertical if direction == "vertical" else params.rail_loss_factor_lateral
-        rail_model = make_rail(rail, params, eta, mesh)
+    def from_parameters(cls, params: TrackParameters, direction: str = "vertical", spec: ModelSpec | None = None,
+                        *, pad: RailPad | None = None, positions: Sequence[float] | None = None,
+                        **fields) -> "TrackModel":
+        """The paper's track as ``spec`` says (a :class:`~track_dyn_ros.model.spec.ModelSpec`;
+        ``fields`` are ModelSpec fields overriding it, e.g. ``rail='beam', sleeper='mass'``):
+        ``n_sleepers`` (default params.n_sleepers) equally spaced supports centred on x = 0 (a
+        sleeper at x = 0 for an odd count), identical pads and sleepers. Effects of the spec are
+        not applied here (``spec.model(params, direction)`` does). ``pad`` overrides the pad,
+        ``positions`` the support positions (m)."""
+        spec = replace(spec, **fields) if spec is not None else ModelSpec(**fields)
+        rail_model = make_rail(spec.rail, params, mesh=spec.mesh, direction=direction)
         pad = pad or pad_from_parameters(params)
-        sl = make_sleeper(sleeper, params)
-        n = n_sleepers or params.n_sleepers
+        sl = make_sleeper(spec.sleeper, params)
+        n = spec.n_sleepers or params.n_sleepers
         if positions is None:
             positions = (np.arange(n) - (n - 1) / 2) * params.sleeper_spacing
         supports = tuple(Support(float(x), pad, sl) for x in positions)
-        return cls(rail=rail_model, supports=supports, direction=direction, pad_config=pad_config,
-                   pad_lines=pad_lines, rail_seat_position=params.rail_seat_position,
-                   n_waves=n_waves, sleeper_spacing=params.sleeper_spacing,
-                   description=f"{params.name}: {rail_model.description}, {sleeper} sleepers, "
-                               f"pad '{pad_config}' x{pad_lines}")
+        return cls(rail=rail_model, supports=supports, direction=direction, pad_config=spec.pad_config,
+                   pad_lines=spec.pad_lines, rail_seat_position=params.rail_seat_position,
+                   n_waves=spec.n_waves, sleeper_spacing=params.sleeper_spacing,
+                   description=f"{params.name}: {rail_model.description}, {spec.sleeper} sleepers, "
+                               f"pad '{spec.pad_config}' x{spec.pad_lines}")
 
     @classmethod
-    def from_preset(cls, name: str, direction: str = "vertical", **options) -> "TrackModel":
-        return cls.from_parameters(load_preset(name), direction, **options)
+    def from_preset(cls, name: str, direction: str = "vertical", spec: ModelSpec | None = None,
+                    **fields) -> "TrackModel":
+        """:meth:`from_parameters` of the packaged preset ``name`` ('track_a', 'track_b')."""
+        return cls.from_parameters(load_preset(name), direction, spec, **fields)
 
     def with_supports(self, supports: Sequence[Support]) -> "TrackModel":
         """The same track with another support list (the rail waves stay cached)."""
@@ -279,8 +278,8 @@ def support_impedance(pad: RailPad | None, sleeper, freqs: np.ndarray, y_points:
     nf, p = len(freqs), len(y_points)
     if pad is None:
         return np.zeros((nf, 2 * p, 2 * p), complex)
-    kp = np.concatenate([w_points[None, :] * pad.complex_stiffness(freqs, "lateral")[:, None],
-                         w_points[None, :] * pad.complex_stiffness(freqs, "vertical")[:, None]], axis=1)
+    kp = np.concatenate([w_points[None, :] * pad.complex_stiffness(freqs, Direction.LATERAL)[:, None],
+                         w_points[None, :] * pad.complex_stiffness(freqs, Direction.VERTICAL)[:, None]], axis=1)
     alpha_s = sleeper.receptance(freqs, rail_seat_position + y_points)     # (nf, 2p, 2p)
     eye = np.eye(2 * p)
     kdiag = kp[:, :, None] * eye[None]
@@ -288,48 +287,26 @@ def support_impedance(pad: RailPad | None, sleeper, freqs: np.ndarray, y_points:
 
 
 def pad_from_parameters(params: TrackParameters) -> RailPad:
-    return RailPad(stiffness_vertical=params.pad_stiffness_vertical,
-                   stiffness_lateral=params.pad_stiffness_lateral,
-                   loss_factor_vertical=params.pad_loss_factor_vertical,
-                   loss_factor_lateral=params.pad_loss_factor_lateral)
+    """The rail pad of ``params`` (its pad component, field for field)."""
+    return RailPad(**params.pad.to_dict())
 
 
 def make_sleeper(kind: str, params: TrackParameters, **ballast_overrides):
-    """'flexible' (Timoshenko beam on ballast, §2.4) or 'mass' (half a sleeper, §4.1)."""
-    ballast = dict(ballast_stiffness_vertical=params.ballast_stiffness_vertical,
-                   ballast_damping_vertical=params.ballast_damping_vertical,
-                   ballast_stiffness_lateral=params.ballast_stiffness_lateral,
-                   ballast_damping_lateral=params.ballast_damping_lateral)
-    ballast.update(ballast_overrides)
-    if kind == "flexible":
-        return FlexibleSleeper.from_parameters(params.sleeper, **ballast)
-    if kind == "mass":
-        return MassSleeper.from_parameters(params.sleeper, **ballast)
-    raise ValueError(f"sleeper: expected 'flexible' or 'mass', got {kind!r}")
+    """The sleeper of registered ``kind`` ('flexible': Timoshenko beam on ballast, §2.4; 'mass':
+    half a sleeper, §4.1) on the ballast of ``params`` (``ballast_<field>`` overrides allowed)."""
+    ballast = params.ballast
+    if ballast_overrides:
+        ballast = ballast.replace(**{k.removeprefix("ballast_"): v for k, v in ballast_overrides.items()})
+    return sleeper_kind(kind).build(params.sleeper, ballast)
 
 
-def make_rail(kind: str, params: TrackParameters, loss_factor: float, mesh: str = "mesh1") -> RailModel:
-    """'fe' (2.5D FE 56E1 rail of ``mesh``) or 'beam' (Timoshenko beam with torsion)."""
-    if params.rail_section != "56E1":
-        raise ValueError(f"rail_section: only 56E1 is available, got {params.rail_section!r}")
-    if kind == "fe":
-        return _fe_rail(mesh, params.rail_youngs_modulus, params.rail_poisson_ratio,
-                        params.rail_density, loss_factor)
-    if kind == "beam":
-        return _beam_rail(params.rail_youngs_modulus, params.rail_poisson_ratio,
-                          params.rail_density, loss_factor)
-    raise ValueError(f"rail: expected 'fe' or 'beam', got {kind!r}")
-
-
-@lru_cache(maxsize=16)
-def _fe_rail(mesh, e, nu, rho, eta) -> FERail:
-    return FERail.rail_56e1(mesh=mesh, youngs_modulus=e, poisson_ratio=nu, density=rho, loss_factor=eta)
-
-
-@lru_cache(maxsize=16)
-def _beam_rail(e, nu, rho, eta) -> BeamRailModel:
-    return BeamRailModel.rail_56e1(youngs_modulus=e, poisson_ratio=nu, density=rho,
-                                   loss_factor_vertical=eta, loss_factor_lateral=eta)
+def make_rail(kind: str, params: TrackParameters, loss_factor: float | None = None, mesh: str = "mesh1",
+              direction: str = "vertical") -> RailModel:
+    """The rail of registered ``kind`` ('fe': 2.5D FE 56E1 rail of ``mesh``; 'beam': Timoshenko beam
+    with torsion) for ``direction``; ``loss_factor`` overrides that direction's rail loss factor."""
+    if loss_factor is not None:
+        params = params.replace(**{f"rail_loss_factor_{_axis_name(direction)}": loss_factor})
+    return rail_kind(kind).build(params, _axis_name(direction), mesh)
 
 
 _WAVES: dict = {}
