@@ -1,8 +1,9 @@
 """The catalogue of the paper's figures that ``track-dyn reproduce`` writes: for each figure
 number (Figs. 5, 8-17, 19-23, 25-28) the file name, the title and the function that computes the
-model configurations it needs and draws it (:data:`FIGURES`). Each model configuration
-(:class:`Config`) is evaluated once per run and shared by the figures that use it
-(:class:`ModelRuns`); model curves only (the paper's measurements are not available)."""
+model runs it needs and draws it (:data:`FIGURES`). Each model run (:class:`Run`: track,
+direction and :class:`~track_dyn_ros.model.spec.ModelSpec`) is evaluated once per command and
+shared by the figures that use it (:class:`ModelRuns`); model curves only (the paper's
+measurements are not available)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -10,6 +11,7 @@ from typing import Callable
 
 import numpy as np
 
+from track_dyn_ros.model.spec import ModelSpec
 from track_dyn_ros.plots import paper_figures as pf
 
 DEFAULT_FIGURES = (5, 9, 10, 11, 12, 13, 14, 15, 16, 17, 19, 20, 21, 22, 23, 25, 26, 27, 28)
@@ -18,43 +20,37 @@ ALL_FIGURES = tuple(sorted(DEFAULT_FIGURES + (8,)))
 
 # ---------------------------------------------------------------------- model runs
 @dataclass(frozen=True)
-class Config:
-    """One model configuration of the paper."""
+class Run:
+    """One model run of the paper: the track ("A" / "B"), the direction and the model specification."""
 
-    track: str                  # "A" / "B"
-    direction: str = "vertical"
-    rail: str = "fe"
-    sleeper: str = "flexible"
-    pad_config: str = "three"
-    pad_lines: int = 1
-    mesh: str = "mesh1"
+    track: str
+    direction: str
+    spec: ModelSpec
 
-    def label(self) -> str:
-        rail = {"fe": "2.5D FE", "beam": "Timoshenko beam"}[self.rail]
-        return f"{rail} + {self.sleeper} sleeper"
+
+def _run(track: str, direction: str = "vertical", **fields) -> Run:
+    """A run of the paper's model (the full model of Table 2 unless ``fields`` say otherwise)."""
+    return Run(track, direction, ModelSpec(**fields))
 
 
 class ModelRuns:
-    """Evaluates each configuration once (TrackModel.evaluate on the paper's frequency grid)."""
+    """Evaluates each run once (TrackModel.evaluate on the paper's frequency grid)."""
 
     def __init__(self) -> None:
-        self._results: dict[Config, object] = {}
+        self._results: dict[Run, object] = {}
 
     @property
     def count(self) -> int:
         return len(self._results)
 
-    def get(self, config: Config):
-        from track_dyn_ros.model.track import TrackModel
+    def get(self, run: Run):
+        from track_dyn_ros.model.parameters import load_preset
         from track_dyn_ros.model.waveguide import default_frequencies
 
-        if config not in self._results:
-            model = TrackModel.from_preset(f"track_{config.track.lower()}", config.direction,
-                                           rail=config.rail, sleeper=config.sleeper,
-                                           mesh=config.mesh, pad_config=config.pad_config,
-                                           pad_lines=config.pad_lines)
-            self._results[config] = model.evaluate(default_frequencies())
-        return self._results[config]
+        if run not in self._results:
+            model = run.spec.model(load_preset(f"track_{run.track.lower()}"), run.direction)
+            self._results[run] = model.evaluate(default_frequencies())
+        return self._results[run]
 
 
 # ---------------------------------------------------------------------- figure builders
@@ -100,20 +96,20 @@ def fig05(runs, path, title):
 
 
 def fig08(runs, path, title):
-    panel = pf.Panel(curves=[_mid(runs, Config("A"), "mesh 1 (207 DOF), mid-span"),
-                             _mid(runs, Config("A", mesh="mesh2"), "mesh 2 (507 DOF), mid-span")])
+    panel = pf.Panel(curves=[_mid(runs, _run("A"), "mesh 1 (207 DOF), mid-span"),
+                             _mid(runs, _run("A", mesh="mesh2"), "mesh 2 (507 DOF), mid-span")])
     return pf.plot_mobility(path, [panel], title=title)
 
 
 def fig09(runs, path, title):
-    panel = pf.Panel(curves=[_mid(runs, Config("A"), "mid-span"),
-                             _sleeper(runs, Config("A"), "above a sleeper")],
+    panel = pf.Panel(curves=[_mid(runs, _run("A"), "mid-span"),
+                             _sleeper(runs, _run("A"), "above a sleeper")],
                      annotations=_paper_marks(130, 350, 500, 700))
     return pf.plot_mobility(path, [panel], title=title, phase=True)
 
 
 def fig10(runs, path, title):
-    panel = pf.Panel(curves=[_mid(runs, Config("A"), "model, mid-span")],
+    panel = pf.Panel(curves=[_mid(runs, _run("A"), "model, mid-span")],
                      annotations=_paper_marks(130, 500, 700))
     return pf.plot_mobility(path, [panel], title=title, phase=True)
 
@@ -136,8 +132,8 @@ def _point_mobility(cfg, marks=()):
 
 def _sleeper_models(track):
     def make(runs, path, title):
-        panel = pf.Panel(curves=[_mid(runs, Config(track), "flexible sleeper (3 springs)"),
-                                 _mid(runs, Config(track, sleeper="mass", pad_config="one"),
+        panel = pf.Panel(curves=[_mid(runs, _run(track), "flexible sleeper (3 springs)"),
+                                 _mid(runs, _run(track, sleeper="mass", pad_config="one"),
                                       "mass sleeper 150 kg (1 spring)")])
         return pf.plot_mobility(path, [panel], title=title)
     return make
@@ -145,19 +141,19 @@ def _sleeper_models(track):
 
 def fig21(runs, path, title):
     panel = pf.Panel(curves=[
-        _mid(runs, Config("A", rail="beam", sleeper="mass", pad_config="one"),
+        _mid(runs, _run("A", rail="beam", sleeper="mass", pad_config="one"),
              "Timoshenko beam + mass sleeper"),
-        _mid(runs, Config("A", sleeper="mass", pad_config="one"), "2.5D FE + mass sleeper")])
+        _mid(runs, _run("A", sleeper="mass", pad_config="one"), "2.5D FE + mass sleeper")])
     return pf.plot_mobility(path, [panel], title=title)
 
 
 def _rail_models_decay(track):
     def make(runs, path, title):
         panel = pf.Panel(curves=[
-            _decay(runs, Config(track, rail="beam", sleeper="mass", pad_config="one"),
+            _decay(runs, _run(track, rail="beam", sleeper="mass", pad_config="one"),
                    "Timoshenko beam + mass sleeper"),
-            _decay(runs, Config(track, sleeper="mass", pad_config="one"), "2.5D FE + mass sleeper"),
-            _decay(runs, Config(track), "2.5D FE + flexible sleeper")])
+            _decay(runs, _run(track, sleeper="mass", pad_config="one"), "2.5D FE + mass sleeper"),
+            _decay(runs, _run(track), "2.5D FE + flexible sleeper")])
         return pf.plot_decay(path, [panel], title=title)
     return make
 
@@ -174,11 +170,11 @@ def _pad_study(direction, kind):
     def make(runs, path, title):
         curve = _mid if kind == "mobility" else _decay
         across = pf.Panel(subtitle="(a) springs across the rail foot (one line)",
-                          curves=[curve(runs, Config("A", direction, pad_config=c), _PAD_LABELS[c])
+                          curves=[curve(runs, _run("A", direction, pad_config=c), _PAD_LABELS[c])
                                   for c in configs])
         along = pf.Panel(subtitle="(b) lines of 3 springs along the rail (0.06 m apart)",
-                         curves=[curve(runs, Config("A", direction), "1 line"),
-                                 curve(runs, Config("A", direction, pad_lines=3), "3 lines")])
+                         curves=[curve(runs, _run("A", direction), "1 line"),
+                                 curve(runs, _run("A", direction, pad_lines=3), "3 lines")])
         if kind == "mobility":
             return pf.plot_mobility(path, [across, along], title=title)
         return pf.plot_decay(path, [across, along], title=title)
@@ -204,20 +200,20 @@ FIGURES: dict[int, FigureSpec] = {
     10: FigureSpec("fig10_track_a_vertical_mobility_mid_span.png",
                    "Fig. 10 - Track A vertical point mobility at mid-span (magnitude and phase)", fig10),
     11: FigureSpec("fig11_track_a_vertical_decay.png",
-                   "Fig. 11 - Track A vertical track decay rate", _single_decay(Config("A"), (300, 800))),
+                   "Fig. 11 - Track A vertical track decay rate", _single_decay(_run("A"), (300, 800))),
     12: FigureSpec("fig12_track_a_lateral_mobility.png",
                    "Fig. 12 - Track A lateral point mobility (force on the side of the head)",
-                   _point_mobility(Config("A", _L), (110, 300, 600))),
+                   _point_mobility(_run("A", _L), (110, 300, 600))),
     13: FigureSpec("fig13_track_a_lateral_decay.png",
-                   "Fig. 13 - Track A lateral track decay rate", _single_decay(Config("A", _L))),
+                   "Fig. 13 - Track A lateral track decay rate", _single_decay(_run("A", _L))),
     14: FigureSpec("fig14_track_b_vertical_mobility.png",
-                   "Fig. 14 - Track B vertical point mobility", _point_mobility(Config("B"), (300, 900))),
+                   "Fig. 14 - Track B vertical point mobility", _point_mobility(_run("B"), (300, 900))),
     15: FigureSpec("fig15_track_b_vertical_decay.png",
-                   "Fig. 15 - Track B vertical track decay rate", _single_decay(Config("B"), (200, 1000))),
+                   "Fig. 15 - Track B vertical track decay rate", _single_decay(_run("B"), (200, 1000))),
     16: FigureSpec("fig16_track_b_lateral_mobility.png",
-                   "Fig. 16 - Track B lateral point mobility", _point_mobility(Config("B", _L))),
+                   "Fig. 16 - Track B lateral point mobility", _point_mobility(_run("B", _L))),
     17: FigureSpec("fig17_track_b_lateral_decay.png",
-                   "Fig. 17 - Track B lateral track decay rate", _single_decay(Config("B", _L))),
+                   "Fig. 17 - Track B lateral track decay rate", _single_decay(_run("B", _L))),
     19: FigureSpec("fig19_track_a_sleeper_models.png",
                    "Fig. 19 - Track A vertical point mobility at mid-span: flexible vs mass sleeper",
                    _sleeper_models("A")),
