@@ -19,6 +19,7 @@ from types import ModuleType
 COMMANDS: dict[str, str] = {
     "diagnose": "name the physical effect the model is missing (discrepancy workflow)",
     "fit": "estimate pad and ballast parameters from a bag of hammer tests",
+    "import": "measurement files (UFF 58/58b, CSV: FRFs or raw impacts) to a bag of measurement sets",
     "play": "publish a bag's measurement sets for a running node",
     "replay": "process a recorded bag offline (validation, decay rates, estimates)",
     "reproduce": "write the model curves of the paper's figures as PNG files",

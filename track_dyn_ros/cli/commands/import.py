@@ -1,4 +1,5 @@
-"""``track-dyn import FILE... --out BAG``: UFF 58/58b (FRF, coherence, time records) and CSV
+"""``track-dyn import FILE... --out BAG`` (the module is named after the
+command, ``import``, and loaded with importlib like every command module): UFF 58/58b (FRF, coherence, time records) and CSV
 (time series, FRFs) measurement files to a bag of measurement sets (docs/import.md).
 
 Prints the import summary: every record placed (file, record, unit -> set, role) or rejected
@@ -11,17 +12,18 @@ import sys
 import time
 from pathlib import Path
 
+from track_dyn_ros.cli.commands import add_command_parser
 from track_dyn_ros.io.importer import ImportError_, ImportOptions, import_files, load_mapping, write_import_bag
 from track_dyn_ros.model.impact import ImpactError, ImpactSettings
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "import", help="measurement files (UFF 58/58b, CSV) to a bag of measurement sets",
-        description="Turn hammer-test files into a bag the other commands read: UFF dataset 58 FRF and "
-                    "coherence records (ASCII or binary 58b), UFF 58 time records and CSV time series (force + "
-                    "responses: impacts detected, windowed, double hits and overloads rejected, H1 and coherence), "
-                    "CSV FRFs. Positions from a mapping file (TOML or CSV) or the node labels.")
+    parser = add_command_parser(
+        subparsers, "import",
+        "Turn hammer-test files into a bag the other commands read: UFF dataset 58 FRF and "
+        "coherence records (ASCII or binary 58b), UFF 58 time records and CSV time series (force + "
+        "responses: impacts detected, windowed, double hits and overloads rejected, H1 and coherence), "
+        "CSV FRFs. Positions from a mapping file (TOML or CSV) or the node labels.")
     parser.add_argument("files", nargs="+", type=Path, help="UFF (.uff/.unv) and CSV (.csv) files")
     parser.add_argument("--out", type=Path, required=True, help="output bag (directory, or a .mcap file)")
     parser.add_argument("--mapping", type=Path, default=None,
