@@ -45,6 +45,7 @@ from track_dyn_msgs.msg import DecayRate, DiscrepancyReport, MeasurementSet, Tra
 
 from track_dyn_ros import node_params
 from track_dyn_ros.io import bag, convert, limits
+from track_dyn_ros.io.impact_assembler import IMPACT_RECORD_TYPE, ImpactAssembler
 from track_dyn_ros.io.intake import IntakeQueue
 from track_dyn_ros.io.processor import (
     DECAY_RATE_TOPIC,
@@ -137,6 +138,13 @@ class TrackConditionMonitor(Node):
                 incompatible_qos=lambda event: self._on_incompatible_qos(MEASUREMENT_SET_TOPIC, event, "publisher")))
         self._diagnose_subscription = self.create_subscription(
             String, DIAGNOSE_REQUEST_TOPIC, self._on_diagnose_request, in_qos)
+        self._impacts = ImpactAssembler(node_name=self.get_fully_qualified_name())
+        if values["impact_topic"]:
+            from track_dyn_msgs.msg import ImpactRecord
+            self._decode_impact = bag.deserializer_for(IMPACT_RECORD_TYPE)
+            self._impact_subscription = self.create_subscription(
+                ImpactRecord, values["impact_topic"], self._on_impact_record, in_qos, raw=True,
+                callback_group=self._subscription.callback_group)   # one thread: sets stay in order
         self._timer = self.create_timer(values["diagnostics_period_s"], self._publish_summary)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.get_logger().info(
@@ -235,6 +243,38 @@ class TrackConditionMonitor(Node):
         self._log.flush()
         for skipped in self._intake.put((data, identity), len(data)):
             self._report_skip(skipped[1], "replaced by a newer set (queue_policy latest_only)")
+
+    def _on_impact_record(self, data: bytes) -> None:
+        """Raw impacts at one position: collected until the test is complete (io/impact_assembler.py);
+        the completed set goes through _on_measurement_set (and so is logged on measurement_set)."""
+        self._log.write_serialized(self._impact_subscription.topic_name, IMPACT_RECORD_TYPE, data,
+                                   log_time_ns=self.get_clock().now().nanoseconds, qos=self._bag_qos)
+        try:
+            result = self._impacts.add(self._decode_impact(data))
+        except Exception as error:  # noqa: BLE001 - undecodable bytes are reported, not fatal
+            result = self._impacts.reject_undecodable(f"{type(error).__name__}: {error}")
+        for output in result.outputs:
+            self._publish(output)
+        if result.error is not None:
+            self.get_logger().error(f"impact record rejected: {result.error}")
+        if result.measurement_set is not None:
+            self._on_measurement_set(bag.serializer_for(convert.MEASUREMENT_SET_TYPE)(result.measurement_set))
+
+    def _on_impact_record(self, data: bytes) -> None:
+        """Raw impacts at one position: collected until the test is complete (io/impact_assembler.py);
+        the completed set goes through _on_measurement_set (and so is logged on measurement_set)."""
+        self._log.write_serialized(self._impact_subscription.topic_name, IMPACT_RECORD_TYPE, data,
+                                   qos=bag.QosProfile(history="keep_all", depth=0))
+        self._log.flush()
+        try:
+            result = self._impacts.add(self._decode_impact(data))
+        except Exception as error:  # noqa: BLE001 - undecodable bytes are reported, not fatal
+            result = self._impacts.reject_undecodable(f"{type(error).__name__}: {error}")
+        self._publish(*result.outputs)
+        if result.error is not None:
+            self.get_logger().error(f"impact record rejected: {result.error}")
+        if result.measurement_set is not None:
+            self._on_measurement_set(bag.serializer_for(convert.MEASUREMENT_SET_TYPE)(result.measurement_set))
 
     def _on_diagnose_request(self, msg: String) -> None:
         """Diagnose the last accepted measurement set (msg.data: free text, logged as the reason)."""

@@ -123,6 +123,8 @@ PARAMETERS: tuple[NodeParameter, ...] = (
                   validate=_one_of("zstd", "lz4", "none")),
     NodeParameter("diagnostics_period_s", 1.0, "period of the node's summary status on /diagnostics, s",
                   read_only=True, range=(0.05, 3600.0)),
+    NodeParameter("impact_topic", "impact_record", "raw impact records (track_dyn_msgs/ImpactRecord) turned into "
+                  "measurement sets with the H1 code of track-dyn import; empty = not subscribed", read_only=True),
     NodeParameter("shutdown_timeout_s", 30.0, "on shutdown, how long to wait for queued work to finish, s",
                   range=(0.0, 86400.0)),
 )

@@ -7,8 +7,8 @@ from pathlib import Path
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser("bag", help="bag maintenance (reindex a bag left by a crash)",
-                                   description="Bag maintenance.")
+    from track_dyn_ros.cli.commands import add_command_parser
+    parser = add_command_parser(subparsers, "bag", description="Bag maintenance.")
     sub = parser.add_subparsers(dest="bag_command", metavar="ACTION", required=True)
     reindex = sub.add_parser(
         "reindex", help="make a crashed bag readable: indexed files and an up-to-date metadata.yaml",
