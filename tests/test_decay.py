@@ -1,5 +1,7 @@
-"""EN 15461 decay rate against closed forms: single decaying waves, the -15 dB rule, missing
-positions, quantity independence, and the band averaging against direct integration."""
+"""EN 15461 decay rate against closed forms: single decaying waves, every position summed (the
+default) and the paper's -15 dB exclusion (an option), missing positions, quantity independence,
+the band averaging against direct integration (also on unevenly spaced lines), base-10 / base-2
+bands."""
 from __future__ import annotations
 
 import numpy as np
@@ -9,8 +11,10 @@ from scipy.integrate import quad
 from track_dyn_ros.model.decay import (
     DB_PER_NEPER_POWER,
     EN15461_POSITIONS_IN_SPANS,
+    PAPER_LEVEL_FLOOR_DB,
     DecayRate,
     band_energy_average,
+    kept_position_weights,
     decay_rate,
     en15461_positions_m,
     measured_decay_rate,
@@ -145,27 +149,55 @@ def test_measurement_set_quantity_independence():
 
 # --- (c) the -15 dB rule --------------------------------------------------------------------
 
-def test_level_floor_cuts_at_first_position_below_and_beyond():
+def test_default_sums_every_position_and_floor_excludes_individual_positions():
+    # Changed with issue 11: the default used to cut the sum at the first position below -15 dB.
     spans = np.asarray(EN15461_POSITIONS_IN_SPANS)
     x = spans * SPACING
     slow = beta_for(1.0)                                    # 1 dB/m: -15 dB only at 15 m
     power = np.exp(-2 * slow * x)
     cut = 8                                                 # beyond x = 2 spans: 30 dB lower
     power[cut + 1:] *= 1e-3
-    power[-1] = 1.0                                         # a far position back at 0 dB (a reflection)
+    power[5] *= 1e-2                                        # one position dips (-20 dB) ...
+    power[-1] = 1.0                                         # ... and a far one is back at 0 dB
     responses = np.sqrt(power)[:, None] * np.ones((1, FREQ.size))
-    result = decay_rate(FREQ, responses, x, direction="vertical", source="measured")
-    assert np.all(result.positions_used == cut + 1)
-    # By hand: positions 0 .. 2 spans at quarter spans; the last stands for a full quarter span.
-    weights = np.r_[0.125, [0.25] * 7, 0.25] * SPACING
-    expected = DB_PER_NEPER_POWER / np.sum(power[: cut + 1] * weights)
-    np.testing.assert_allclose(result.decay_db_per_m, expected, rtol=1e-12)
-    assert result.relative_levels_db[-1, 0] == pytest.approx(0.0, abs=1e-9)
-    # Without the floor every position counts, the reflection included.
-    everything = decay_rate(FREQ, responses, x, direction="vertical", source="measured", level_floor_db=None)
+    # Default (EN 15461): every position counts, the dip and the far one included.
+    everything = decay_rate(FREQ, responses, x, direction="vertical", source="measured")
     expected_all = DB_PER_NEPER_POWER / np.sum(power * np.asarray(EN_WEIGHTS_IN_SPANS) * SPACING)
     np.testing.assert_allclose(everything.decay_db_per_m, expected_all, rtol=1e-12)
-    assert np.all(everything.positions_used == 29)
+    assert np.all(everything.positions_used == 29) and everything.level_floor_db is None
+    assert everything.positions_kept.all()
+    # The paper's floor: positions 5 and 9..27 are excluded one by one; 0-4, 6-8 and 28 are kept,
+    # each standing for the interval given by the kept positions around it (by hand, in spans).
+    paper = decay_rate(FREQ, responses, x, direction="vertical", source="measured",
+                       level_floor_db=PAPER_LEVEL_FLOOR_DB)
+    kept = [0, 1, 2, 3, 4, 6, 7, 8, 28]
+    np.testing.assert_array_equal(np.flatnonzero(paper.positions_kept[:, 0]), kept)
+    assert np.all(paper.positions_used == len(kept)) and paper.level_floor_db == -15.0
+    hand_spans = [0.125, 0.25, 0.25, 0.25, (1.5 - 0.75) / 2, (1.75 - 1.0) / 2, 0.25, (66 - 1.75) / 2, 66 - 2]
+    expected = DB_PER_NEPER_POWER / np.sum(power[kept] * np.asarray(hand_spans) * SPACING)
+    np.testing.assert_allclose(paper.decay_db_per_m, expected, rtol=1e-12)
+    assert paper.relative_levels_db[-1, 0] == pytest.approx(0.0, abs=1e-9)
+    # A positive floor, NaN or a string is refused with the field named.
+    for bad in (5.0, float("nan"), "-15"):
+        with pytest.raises(ValueError, match="level_floor_db"):
+            decay_rate(FREQ, responses, x, direction="vertical", source="measured", level_floor_db=bad)
+
+
+def test_kept_position_weights_match_missing_positions():
+    # Excluding a position is the same as not having measured it.
+    rng = np.random.default_rng(3)
+    x = en15461_positions_m(SPACING)
+    kept = rng.random((29, 40)) < 0.6
+    kept[0] = True
+    weights = kept_position_weights(x, kept)
+    for b in range(kept.shape[1]):
+        idx = np.flatnonzero(kept[:, b])
+        if idx.size > 1:
+            np.testing.assert_allclose(weights[idx, b], _hand_weights(list(x[idx])), rtol=1e-14)
+        else:
+            assert weights[0, b] == x[1] / 2
+        assert np.all(weights[~kept[:, b], b] == 0)
+    np.testing.assert_allclose(kept_position_weights(x, np.ones(29, bool)), position_weights(x, 28), rtol=1e-15)
 
 
 def test_level_floor_per_band_counts_positions():
@@ -177,7 +209,8 @@ def test_level_floor_per_band_counts_positions():
     grid = np.concatenate([np.geomspace(lo, hi, 6) for lo, hi in zip(lower, upper)])
     beta = np.repeat(beta_for(band_decay), 6)
     responses = np.exp(-beta[None, :] * x[:, None]) * (1 + grid / 300.0)[None, :]
-    result = decay_rate(grid, responses, x, direction="vertical", source="model", bands=(centres, lower, upper))
+    result = decay_rate(grid, responses, x, direction="vertical", source="model", bands=(centres, lower, upper),
+                        level_floor_db=PAPER_LEVEL_FLOOR_DB)
     # The level at x is -Delta x; positions within 15 dB are those with Delta x_n <= 15.
     expected = np.array([np.count_nonzero(d * x <= 15.0) for d in band_decay])
     np.testing.assert_array_equal(result.positions_used, expected)
@@ -192,7 +225,7 @@ def test_level_floor_per_band_counts_positions():
 def test_only_point_passing_uses_half_first_interval():
     x = en15461_positions_m(SPACING)
     responses = np.vstack([np.ones(FREQ.size), np.full((28, FREQ.size), 0.01)])   # -40 dB at once
-    result = decay_rate(FREQ, responses, x, direction="vertical", source="model")
+    result = decay_rate(FREQ, responses, x, direction="vertical", source="model", level_floor_db=-15.0)
     assert np.all(result.positions_used == 1)
     np.testing.assert_allclose(result.decay_db_per_m, DB_PER_NEPER_POWER / (x[1] / 2))
 
@@ -377,3 +410,91 @@ def test_decay_rate_input_errors(change, message):
     kwargs.update(change)
     with pytest.raises(ValueError, match=message):
         decay_rate(**kwargs)
+
+
+# --- (f) issue 11: measured lines of uneven spacing, base-2 bands -------------------------------
+
+def _uneven_lines(rng, f_lo=40.0, f_hi=6000.0, n=900):
+    """Lines with random gaps (an analyser's lines with some dropped, plus a zoom band)."""
+    f = np.sort(rng.uniform(f_lo, f_hi, n))
+    zoom = np.linspace(600.0, 700.0, 200)
+    return np.unique(np.concatenate([[f_lo, f_hi], f, zoom]))
+
+
+def test_band_energy_rule_on_uneven_lines_is_a_fixed_weighted_mean():
+    # The rule: P linear in ln f between neighbouring lines (and to the band edges), integrated
+    # exactly over f. Each line therefore has a weight that depends only on the lines and the band,
+    # the weights are >= 0 and sum to 1, and a constant spectrum is returned exactly.
+    rng = np.random.default_rng(11)
+    f = _uneven_lines(rng)
+    centres, lower, upper = third_octave_bands(50, 5000)
+    weights = band_energy_average(f, np.eye(f.size), lower, upper)             # (nf, nb): unit spectra
+    assert np.all(weights >= -1e-15)
+    np.testing.assert_allclose(weights.sum(axis=0), 1.0, rtol=1e-12)
+    power = _resonance_power(f) * (1 + 0.3 * rng.standard_normal(f.size)) ** 2
+    np.testing.assert_allclose(band_energy_average(f, power, lower, upper), power @ weights, rtol=1e-10)
+    np.testing.assert_allclose(band_energy_average(f, np.full(f.size, 2.5), lower, upper), 2.5, rtol=1e-12)
+    # Only lines inside a band or the nearest one on each side outside it carry weight (a band
+    # with no line inside, here 50 Hz, interpolates between its neighbours).
+    assert np.count_nonzero((f > lower[0]) & (f < upper[0])) <= 1
+    for b in range(centres.size):
+        allowed = np.arange(np.searchsorted(f, lower[b]) - 1, np.searchsorted(f, upper[b]) + 1)
+        assert np.all(weights[np.setdiff1d(np.arange(f.size), allowed), b] == 0)
+    # Dense zoom lines in the 630 Hz band do not outweigh the rest of the band: the weight of the
+    # 600-700 Hz lines is their share of the bandwidth (plus half the gap to the next line on each
+    # side), not their share of the line count.
+    b = centres.tolist().index(630)
+    zoom = (f >= 600.0) & (f <= 700.0)
+    i0, i1 = np.flatnonzero(zoom)[[0, -1]]
+    share = (100.0 + (600.0 - f[i0 - 1]) / 2 + (f[i1 + 1] - 700.0) / 2) / (upper[b] - lower[b])
+    assert weights[zoom, b].sum() == pytest.approx(share, rel=0.01)
+    assert np.count_nonzero(zoom) / np.count_nonzero((f > lower[b]) & (f < upper[b])) > 0.8
+
+
+def test_band_energy_rule_on_uneven_lines_converges_to_the_band_integral():
+    rng = np.random.default_rng(5)
+    centres, lower, upper = third_octave_bands(50, 5000)
+    exact = np.array([_band_integral(_resonance_power, lo, hi) for lo, hi in zip(lower, upper)])
+    errors = []
+    for n in (400, 1600, 6400, 25600):           # random lines: mean spacing 15, 3.7, 0.9, 0.2 Hz
+        f = _uneven_lines(rng, n=n)
+        errors.append(np.max(np.abs(band_energy_average(f, _resonance_power(f), lower, upper) / exact - 1)))
+    assert errors[-1] < 5e-4                      # measured 1.3e-4 (second order in the spacing)
+    assert errors[3] < errors[2] < errors[1] < errors[0]
+
+
+def test_base_two_bands():
+    centres, lower, upper = third_octave_bands(50, 5000, base=2)
+    c10, lo10, up10 = third_octave_bands(50, 5000)
+    np.testing.assert_array_equal(centres, c10)                     # the same nominal labels
+    exact = np.sqrt(lower * upper)
+    np.testing.assert_allclose(exact[centres.tolist().index(1000)], 1000.0, rtol=1e-14)
+    np.testing.assert_allclose(upper / lower, 2 ** (1 / 3), rtol=1e-14)
+    np.testing.assert_allclose(exact[1:] / exact[:-1], 2 ** (1 / 3), rtol=1e-14)
+    np.testing.assert_allclose(lower[1:], upper[:-1], rtol=1e-14)
+    offset = np.log(exact / np.sqrt(lo10 * up10))      # base 2 and 10 agree at 1 kHz and drift apart:
+    assert offset[centres.tolist().index(1000)] == pytest.approx(0.0, abs=1e-14)
+    assert 0.010 < np.max(np.abs(offset)) < 0.011       # 1.0 % at 50 Hz (0.55 % at 5 kHz)
+    x = en15461_positions_m(SPACING)
+    beta = beta_for(np.interp(np.log(FREQ), np.log([50.0, 5000.0]), [1.0, 12.0]))
+    r2 = decay_rate(FREQ, single_wave(x, beta), x, direction="vertical", source="model", band_base=2)
+    r10 = decay_rate(FREQ, single_wave(x, beta), x, direction="vertical", source="model")
+    assert r2.band_base == 2 and r10.band_base == 10
+    np.testing.assert_allclose(r2.band_lower_hz, lower[:r2.band_centres_hz.size])
+    assert 0 < np.max(np.abs(r2.decay_level_db() - r10.decay_level_db())) < 0.2
+    with pytest.raises(ValueError, match="band_base"):
+        third_octave_bands(50, 5000, base=3)
+    with pytest.raises(ValueError, match="band_base"):
+        decay_rate(FREQ, single_wave(x, beta), x, direction="vertical", source="model", band_base=12)
+
+
+def test_quantity_is_recorded_and_checked():
+    x = en15461_positions_m(SPACING)
+    r = decay_rate(FREQ, single_wave(x, beta_for(3.0)), x, direction="vertical", source="model",
+                   quantity="Mobility")
+    assert r.quantity == "mobility"
+    with pytest.raises(ValueError, match="quantity"):
+        decay_rate(FREQ, single_wave(x, beta_for(3.0)), x, direction="vertical", source="model", quantity="speed")
+    mset = _measurement_set(range(12))
+    assert measured_decay_rate(mset).quantity == "mobility"
+    assert measured_decay_rate(mset.as_quantity("accelerance")).quantity == "accelerance"

@@ -50,6 +50,12 @@ from track_dyn_ros.io.processor import (
 NODE_NAME = "track_condition_monitor"
 
 
+def _level_floor(value: float) -> float | None:
+    """The ROS parameter level_floor_db (0 = every position summed) as ProcessorSettings takes it."""
+    value = float(value)
+    return None if value == 0.0 else value
+
+
 def default_log_path() -> str:
     """rosbag2-style name in the working directory: track_condition_monitor_YYYY_MM_DD-HH_MM_SS."""
     return time.strftime(f"{NODE_NAME}_%Y_%m_%d-%H_%M_%S")
@@ -68,8 +74,9 @@ class TrackConditionMonitor(Node):
             description="track model variant to fit"))
         self.declare_parameter("fit_options", "{}", ParameterDescriptor(
             description="options of the fit, as a JSON object"))
-        self.declare_parameter("level_floor_db", -15.0, ParameterDescriptor(
-            description="EN 15461 level floor for the decay rate, dB relative to the point FRF"))
+        self.declare_parameter("level_floor_db", 0.0, ParameterDescriptor(
+            description="decay rate: 0 = sum every position (EN 15461, default); a negative number of dB "
+                        "excludes the positions that far below the point FRF (the paper's analysis: -15)"))
         self.declare_parameter("queue_depth", 100, ParameterDescriptor(
             description="DDS history depth (keep_last) of subscription and publishers; 0 = keep_all"))
         self.declare_parameter("log_path", "", ParameterDescriptor(
@@ -92,7 +99,7 @@ class TrackConditionMonitor(Node):
             raise ValueError(f"parameter fit_options: must be a JSON object ({error}): {fit_options_text!r}") from None
         settings = ProcessorSettings(track_preset=self._param("track_preset"),
                                      model_variant=self._param("model_variant"), fit_options=fit_options,
-                                     level_floor_db=float(self._param("level_floor_db")), node_name=NODE_NAME,
+                                     level_floor_db=_level_floor(self._param("level_floor_db")), node_name=NODE_NAME,
                                      diagnose_threshold_db=float(self._param("diagnose_threshold_db")),
                                      estimator=str(self._param("estimator")))
         estimator = estimator_factory(settings)

@@ -286,7 +286,7 @@ def _scatter_variance(levels_db: np.ndarray, distances: np.ndarray, used: np.nda
 
 def prepare_measurement_set(mset: MeasurementSet, *, label: str = "", points_per_decade: float | None = 50.0,
                             band_range_hz: tuple[float, float] = DEFAULT_BAND_RANGE_HZ,
-                            level_floor_db: float | None = -15.0, min_coherence: float = 0.5,
+                            level_floor_db: float | None = None, min_coherence: float = 0.5,
                             smooth_octaves: float | None = 1 / 3, position_scatter: bool = True) -> PreparedSet:
     """Reduce a measurement set to the fit's quantities (see the module docstring).
 

@@ -115,7 +115,7 @@ class FitOptions:
     """Numerical options of the fit.
 
     points_per_decade: fit lines per decade (measured lines are thinned to this; None keeps all).
-    band_range_hz: one-third-octave bands considered. level_floor_db: EN 15461 floor (dB, < 0).
+    band_range_hz: one-third-octave bands considered. level_floor_db: None (default) sums every position (EN 15461); a negative floor (dB) excludes positions below it (the paper: -15).
     min_coherence: bands/lines with a lower (point-FRF) coherence are not used. position_scatter:
     estimate the position-to-position scatter of the transfer levels from the data and include
     the decay-rate error it causes (inverse.data.position_scatter_db). bounds: per parameter
@@ -137,7 +137,7 @@ class FitOptions:
 
     points_per_decade: float | None = 50.0
     band_range_hz: tuple[float, float] = DEFAULT_BAND_RANGE_HZ
-    level_floor_db: float | None = -15.0
+    level_floor_db: float | None = None
     min_coherence: float = 0.5
     position_scatter: bool = True
     bounds: Mapping[str, tuple[float, float]] | None = None

@@ -134,7 +134,9 @@ class ProcessorSettings:
 
     track_preset: parameter preset the fit starts from ("track_a", "track_b").
     model_variant: model variant to fit (e.g. "flexible_sleeper"). fit_options: options passed
-    to the estimator. level_floor_db: EN 15461 level floor for the decay rate, dB (< 0).
+    to the estimator. level_floor_db: None (default) sums every position into the decay rate, as
+    EN 15461 does; a negative number of dB excludes, per band, the positions more than that below
+    the point FRF (the paper's analysis: -15).
     node_name: name used in the diagnostics statuses. diagnose_threshold_db: run the discrepancy
     workflow when an estimate's rms residual exceeds this (dB; 0 = only on request).
     estimator: "fit" (fit the track model to every accepted set) or "none" (publish the decay
@@ -144,7 +146,7 @@ class ProcessorSettings:
     track_preset: str = "track_a"
     model_variant: str = "flexible_sleeper"
     fit_options: Mapping[str, Any] = field(default_factory=dict)
-    level_floor_db: float = -15.0
+    level_floor_db: float | None = None
     node_name: str = "track_condition_monitor"
     diagnose_threshold_db: float = 0.0
     estimator: str = "fit"
@@ -156,9 +158,11 @@ class ProcessorSettings:
         return math.isfinite(self.diagnose_threshold_db) and self.diagnose_threshold_db > 0
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.level_floor_db, (int, float)) and math.isfinite(self.level_floor_db)
-                and self.level_floor_db < 0):
-            raise ValueError(f"level_floor_db must be a negative number of dB (got {self.level_floor_db!r})")
+        if self.level_floor_db is not None and not (
+                isinstance(self.level_floor_db, (int, float)) and not isinstance(self.level_floor_db, bool)
+                and math.isfinite(self.level_floor_db) and self.level_floor_db < 0):
+            raise ValueError(f"level_floor_db must be None (every position summed) or a negative number of dB "
+                             f"(got {self.level_floor_db!r})")
         if self.estimator not in ("fit", "none"):
             raise ValueError(f"estimator must be 'fit' or 'none' (got {self.estimator!r})")
 

@@ -20,9 +20,23 @@ Choices (see docs/measurement.md):
   linear grid this is the mean of the lines in the band; on a coarse log grid (50 points/decade,
   about 5 points per band) it still integrates the whole band. (Interpolating levels in dB instead
   would be exact for power laws but biases noisy measured spectra low: geometric < arithmetic mean.)
-* Level floor (default -15 dB): a position whose band energy is more than 15 dB below the point
-  FRF's in that band is excluded, and so is every position farther away (the decay curve is cut at
-  the first position that reaches the floor, so noise or reflections beyond it cannot re-enter).
+* Positions summed (default): all supplied positions, as EN 15461's formula does. The sum is a
+  smooth function of the FRFs, so the decay rate changes continuously with the track parameters.
+* Level floor (option, ``level_floor_db``; the paper's analysis used
+  :data:`PAPER_LEVEL_FLOOR_DB` = -15 dB): in each band, every transfer position whose band energy is
+  more than the floor below the point FRF's is excluded *individually*, as if it had not been
+  measured (the remaining positions' dx_n follow from the positions kept, by the rule above).
+  Farther positions that are above the floor still count: the sum is never cut at the first low
+  position (that inflated bands by up to 8 dB where one position dips and farther ones recover, and
+  made the decay rate jump as a parameter moved a position across the floor). Excluding positions
+  raises the decay rate wherever the excluded ones carried energy and makes it discontinuous in the
+  parameters; use it to reproduce the paper's analysis or to drop positions lost in noise.
+* Quantity: band energies of receptance, mobility and accelerance differ (the factor omega^2 varies
+  across a band): average the quantity that was measured (mobility or accelerance). The model's
+  default is mobility (:data:`DEFAULT_QUANTITY`). ``quantity`` records what was averaged.
+* Bands: exact base-10 one-third-octave bands of IEC 61260-1 by default (``band_base=10``: centres
+  10^(n/10), edges 10^((n -+ 1/2)/10)); base-2 bands (centres 1000 2^(k/3), edges x 2^(-+1/6)) as an
+  option. Nominal centres (50, 63, 80, ...) label both. The two differ by up to 0.12 dB in a band.
 """
 from __future__ import annotations
 
@@ -31,10 +45,14 @@ from typing import Sequence
 
 import numpy as np
 
-from track_dyn_ros.model.measurement import Direction, MeasurementSet, parse_direction
+from track_dyn_ros.model.measurement import Direction, MeasurementSet, parse_direction, parse_quantity
 
 __all__ = [
     "EN15461_POSITIONS_IN_SPANS",
+    "PAPER_LEVEL_FLOOR_DB",
+    "DEFAULT_QUANTITY",
+    "BAND_BASES",
+    "kept_position_weights",
     "DB_PER_NEPER_POWER",
     "DEFAULT_BAND_RANGE_HZ",
     "DecayRate",
@@ -43,6 +61,7 @@ __all__ = [
     "position_weights",
     "en15461_positions_m",
     "decay_rate",
+    "default_bands",
     "measured_decay_rate",
 ]
 
@@ -56,6 +75,17 @@ EN15461_POSITIONS_IN_SPANS: tuple[float, ...] = (
 DB_PER_NEPER_POWER: float = 10.0 / np.log(10.0)
 
 DEFAULT_BAND_RANGE_HZ: tuple[float, float] = (50.0, 5000.0)
+
+#: The level floor of the paper's analysis (its Section 5: "only transfer mobilities above -15 dB
+#: relative to the point mobility are included"). An option, never the default.
+PAPER_LEVEL_FLOOR_DB: float = -15.0
+
+#: The quantity the model's band averages use unless told otherwise (EN 15461 averages the measured
+#: FRF; hammer tests give mobility or accelerance).
+DEFAULT_QUANTITY: str = "mobility"
+
+#: One-third-octave band systems: base 10 (IEC 61260-1, default) and base 2.
+BAND_BASES: tuple[int, ...] = (10, 2)
 
 # Preferred (nominal) mantissas of base-10 one-third-octave centre frequencies (IEC 61260-1).
 _NOMINAL_MANTISSAS = (1.0, 1.25, 1.6, 2.0, 2.5, 3.15, 4.0, 5.0, 6.3, 8.0)
@@ -77,7 +107,10 @@ class DecayRate:
     number of positions (the point FRF included) that passed the level floor in each band.
     Optional diagnostics: band_lower_hz / band_upper_hz (nb,) exact band edges, Hz; positions_m
     (n_pos,) distances from the excitation, m; relative_levels_db (n_pos, nb) band level of each
-    position relative to the point FRF, dB; level_floor_db the floor used (None = none).
+    position relative to the point FRF, dB; level_floor_db the floor used (None: every position
+    summed, the EN 15461 default); positions_kept (n_pos, nb) which positions entered each band's
+    sum; quantity: the FRF quantity whose band energies were averaged (None: not stated);
+    band_base: 10 or 2 (the band system of the edges).
     """
 
     direction: Direction
@@ -90,6 +123,9 @@ class DecayRate:
     positions_m: np.ndarray | None = None
     relative_levels_db: np.ndarray | None = None
     level_floor_db: float | None = None
+    positions_kept: np.ndarray | None = None
+    quantity: str | None = None
+    band_base: int = 10
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "direction", parse_direction(self.direction))
@@ -117,24 +153,38 @@ class DecayRate:
             if levels.ndim != 2 or levels.shape[1] != nb or (n_pos is not None and levels.shape[0] != n_pos):
                 raise ValueError(f"relative_levels_db: shape {levels.shape} is not (n_positions, {nb})")
             object.__setattr__(self, "relative_levels_db", levels)
+        if self.positions_kept is not None:
+            kept = _readonly(np.asarray(self.positions_kept, dtype=bool))
+            if kept.ndim != 2 or kept.shape[1] != nb:
+                raise ValueError(f"positions_kept: shape {kept.shape} is not (n_positions, {nb})")
+            object.__setattr__(self, "positions_kept", kept)
+        if self.band_base not in BAND_BASES:
+            raise ValueError(f"band_base: must be one of {BAND_BASES} (got {self.band_base!r})")
 
     def decay_level_db(self) -> np.ndarray:
         """10 log10(decay rate / (1 dB/m)): the form relevant to rolling noise, (nb,)."""
         return 10.0 * np.log10(self.decay_db_per_m)
 
 
-def third_octave_bands(f_min_hz: float, f_max_hz: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Base-10 one-third-octave bands whose nominal centre lies in [f_min_hz, f_max_hz].
+def third_octave_bands(f_min_hz: float, f_max_hz: float, *, base: int = 10
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One-third-octave bands whose nominal centre lies in [f_min_hz, f_max_hz].
 
     Returns (centres, lower_edges, upper_edges), Hz: nominal centres (50, 63, 80, 100, 125, ...)
-    for labelling, and exact edges 10^((n -+ 1/2)/10) around the exact centres 10^(n/10).
+    for labelling, and exact edges. base=10 (IEC 61260-1, the default): exact centres 10^(n/10),
+    edges 10^((n -+ 1/2)/10). base=2: exact centres 1000 2^((n - 30)/3), edges x 2^(-+1/6).
     """
     if not (np.isfinite(f_min_hz) and np.isfinite(f_max_hz) and 0.0 < f_min_hz <= f_max_hz):
         raise ValueError(f"need 0 < f_min_hz <= f_max_hz (got {f_min_hz}, {f_max_hz})")
+    if base not in BAND_BASES:
+        raise ValueError(f"band_base: must be one of {BAND_BASES} (got {base!r})")
     n = np.arange(int(np.floor(10.0 * np.log10(f_min_hz))) - 1, int(np.ceil(10.0 * np.log10(f_max_hz))) + 2)
     nominal = np.array([_NOMINAL_MANTISSAS[k % 10] for k in n]) * 10.0 ** (n // 10).astype(float)
     keep = (nominal >= f_min_hz * (1 - 1e-9)) & (nominal <= f_max_hz * (1 + 1e-9))
     n, nominal = n[keep], nominal[keep]
+    if base == 2:
+        exact = 1000.0 * 2.0 ** ((n - 30) / 3.0)
+        return nominal, exact * 2.0 ** (-1.0 / 6.0), exact * 2.0 ** (1.0 / 6.0)
     return nominal, 10.0 ** ((n - 0.5) / 10.0), 10.0 ** ((n + 0.5) / 10.0)
 
 
@@ -218,6 +268,34 @@ def position_weights(positions_m: np.ndarray, last_used: np.ndarray | int) -> np
     return np.where(index < last, interior, np.where(index == last, end, 0.0))
 
 
+def kept_position_weights(positions_m: np.ndarray, kept: np.ndarray) -> np.ndarray:
+    """Lengths dx_n (m) each position stands for when, per band, only the positions ``kept`` count.
+
+    ``positions_m`` (n_pos,) with x_0 = 0, strictly increasing; ``kept`` (n_pos,) or (n_pos, nb)
+    booleans, the point (row 0) always kept. Each band uses the rule of :func:`position_weights`
+    on the positions it keeps (an excluded position is treated as not measured): dx_0 = half-way to
+    the next kept position, interior (x_next - x_prev)/2, the last kept x_last - x_prev; 0 where not
+    kept. If only the point is kept, dx_0 = x_1 / 2 (half the first supplied interval).
+    """
+    x = np.asarray(positions_m, dtype=float)
+    k = np.asarray(kept, dtype=bool)
+    one_d = k.ndim == 1
+    k = k.reshape(x.size, -1).copy()
+    k[0] = True
+    idx = np.arange(x.size)[:, None]
+    prev = np.maximum.accumulate(np.where(k, idx, -1), axis=0)              # last kept index <= n
+    prev = np.vstack([np.full((1, k.shape[1]), -1), prev[:-1]])             # last kept index < n
+    nxt = np.minimum.accumulate(np.where(k, idx, x.size)[::-1], axis=0)[::-1]
+    nxt = np.vstack([nxt[1:], np.full((1, k.shape[1]), x.size)])            # first kept index > n
+    has_next = nxt < x.size
+    x_prev = x[np.clip(prev, 0, None)]
+    x_next = x[np.clip(nxt, None, x.size - 1)]
+    w = np.where(has_next, (x_next - x_prev) / 2.0, x[:, None] - x_prev)     # row 0 is set below
+    w[0] = np.where(has_next[0], x_next[0] / 2.0, x[1] / 2.0)
+    w = np.where(k, w, 0.0)
+    return w[:, 0] if one_d else w
+
+
 def en15461_positions_m(sleeper_spacing_m: float) -> np.ndarray:
     """The 29 EN 15461 distances from the excitation, m, for a sleeper spacing in m."""
     if not (np.isfinite(sleeper_spacing_m) and sleeper_spacing_m > 0):
@@ -246,17 +324,22 @@ def _check_bands(bands: Sequence[np.ndarray], f: np.ndarray) -> tuple[np.ndarray
 def decay_rate(frequency_hz: np.ndarray, responses: np.ndarray, positions_m: np.ndarray, *,
                direction: Direction | str, source: str,
                bands: Sequence[np.ndarray] | None = None,
-               level_floor_db: float | None = -15.0) -> DecayRate:
+               level_floor_db: float | None = None, quantity: str | None = None,
+               band_base: int = 10, band_energies: np.ndarray | None = None) -> DecayRate:
     """EN 15461 track decay rate from FRFs along the track (the one implementation used for both
     measured and modelled FRFs).
 
     frequency_hz: (nf,) Hz, strictly increasing, > 0. responses: (n_pos, nf) complex FRFs, all in
-    one quantity (receptance, mobility or accelerance; only ratios between positions at the same
-    frequency enter). positions_m: (n_pos,) distances from the excitation, m, strictly increasing,
-    the first 0 (the point FRF); any subset of the EN 15461 positions (or any other) is fine.
-    bands: (centres, lower, upper) in Hz, default the one-third-octave bands 50 Hz - 5 kHz that
-    the data cover entirely. level_floor_db: positions below this band level relative to the
-    point FRF, and all farther ones, are excluded (None: keep all).
+    one quantity (state it in ``quantity``: 'mobility', 'accelerance' or 'receptance'; band energies
+    of different quantities differ, see the module docstring). positions_m: (n_pos,) distances from
+    the excitation, m, strictly increasing, the first 0 (the point FRF); any subset of the EN 15461
+    positions (or any other) is fine. bands: (centres, lower, upper) in Hz, default the
+    one-third-octave bands (base ``band_base``: 10 or 2) 50 Hz - 5 kHz that the data cover
+    entirely. level_floor_db: None (default) sums every position, as EN 15461 does; a negative
+    number excludes, per band, each transfer position whose band level relative to the point FRF is
+    below it (the paper's analysis used :data:`PAPER_LEVEL_FLOOR_DB`). band_energies: optional
+    (n_pos, nb) band energies already integrated by the caller (e.g. the model on a band-aware
+    grid); then ``responses`` are not integrated again.
     """
     f = np.asarray(frequency_hz, dtype=float)
     if f.ndim != 1 or f.size < 2 or not np.all(np.isfinite(f)) or f[0] <= 0 or np.any(np.diff(f) <= 0):
@@ -274,20 +357,25 @@ def decay_rate(frequency_hz: np.ndarray, responses: np.ndarray, positions_m: np.
     direction = parse_direction(direction)
     if source not in _SOURCES:
         raise ValueError(f"source: must be one of {_SOURCES} (got {source!r})")
-    if level_floor_db is not None and not (np.isfinite(level_floor_db) and level_floor_db < 0):
-        raise ValueError(f"level_floor_db: must be a negative number of dB or None (got {level_floor_db})")
+    if level_floor_db is not None and not (isinstance(level_floor_db, (int, float, np.floating))
+                                           and np.isfinite(level_floor_db) and level_floor_db < 0):
+        raise ValueError(f"level_floor_db: must be a negative number of dB or None (got {level_floor_db!r})")
+    if quantity is not None:
+        quantity = parse_quantity(quantity, "quantity").value
+    if band_base not in BAND_BASES:
+        raise ValueError(f"band_base: must be one of {BAND_BASES} (got {band_base!r})")
 
     if bands is None:
-        centres, lower, upper = third_octave_bands(*DEFAULT_BAND_RANGE_HZ)
-        covered = (lower >= f[0] * (1 - 1e-9)) & (upper <= f[-1] * (1 + 1e-9))
-        if not covered.any():
-            raise ValueError(f"frequency_hz: the data ({f[0]:g}-{f[-1]:g} Hz) cover no one-third-octave band "
-                             f"between {DEFAULT_BAND_RANGE_HZ[0]:g} and {DEFAULT_BAND_RANGE_HZ[1]:g} Hz")
-        centres, lower, upper = centres[covered], lower[covered], upper[covered]
+        centres, lower, upper = default_bands(f, band_base)
     else:
         centres, lower, upper = _check_bands(bands, f)
 
-    energy = band_energy_average(f, np.abs(r) ** 2, lower, upper)          # (n_pos, nb)
+    if band_energies is None:
+        energy = band_energy_average(f, np.abs(r) ** 2, lower, upper)      # (n_pos, nb)
+    else:
+        energy = np.asarray(band_energies, dtype=float)
+        if energy.shape != (x.size, centres.size) or not np.all(np.isfinite(energy)) or np.any(energy < 0):
+            raise ValueError(f"band_energies: need finite values >= 0 of shape {(x.size, centres.size)}")
     if np.any(energy[0] <= 0.0):
         i = int(np.flatnonzero(energy[0] <= 0.0)[0])
         raise ValueError(f"responses: the point FRF has no energy in the {centres[i]:g} Hz band")
@@ -295,23 +383,42 @@ def decay_rate(frequency_hz: np.ndarray, responses: np.ndarray, positions_m: np.
     with np.errstate(divide="ignore"):
         levels_db = 10.0 * np.log10(ratio)
     if level_floor_db is None:
-        used = np.ones(ratio.shape, dtype=bool)
+        kept = np.ones(ratio.shape, dtype=bool)
     else:
-        used = np.logical_and.accumulate(levels_db >= level_floor_db, axis=0)
-    n_used = used.sum(axis=0)                                              # >= 1: row 0 is 0 dB
-    weights = position_weights(x, n_used - 1)                              # (n_pos, nb), 0 if unused
+        kept = levels_db >= level_floor_db
+        kept[0] = True
+    weights = kept_position_weights(x, kept)                               # (n_pos, nb), 0 if not kept
     decay = DB_PER_NEPER_POWER / np.sum(ratio * weights, axis=0)
     return DecayRate(direction=direction, band_centres_hz=centres, decay_db_per_m=decay, source=source,
-                     positions_used=n_used, band_lower_hz=lower, band_upper_hz=upper, positions_m=x,
-                     relative_levels_db=levels_db, level_floor_db=level_floor_db)
+                     positions_used=kept.sum(axis=0), band_lower_hz=lower, band_upper_hz=upper, positions_m=x,
+                     relative_levels_db=levels_db, level_floor_db=level_floor_db, positions_kept=kept,
+                     quantity=quantity, band_base=band_base)
+
+
+def default_bands(frequency_hz: np.ndarray, band_base: int = 10,
+                  band_range_hz: tuple[float, float] = DEFAULT_BAND_RANGE_HZ
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The one-third-octave bands in ``band_range_hz`` (nominal centres) that the frequencies
+    ``frequency_hz`` (Hz, increasing) cover entirely; raises ValueError if there is none."""
+    f = np.asarray(frequency_hz, dtype=float)
+    centres, lower, upper = third_octave_bands(*band_range_hz, base=band_base)
+    covered = (lower >= f[0] * (1 - 1e-9)) & (upper <= f[-1] * (1 + 1e-9))
+    if not covered.any():
+        raise ValueError(f"frequency_hz: the data ({f[0]:g}-{f[-1]:g} Hz) cover no one-third-octave band "
+                         f"between {band_range_hz[0]:g} and {band_range_hz[1]:g} Hz")
+    return centres[covered], lower[covered], upper[covered]
 
 
 def measured_decay_rate(mset: MeasurementSet, *, bands: Sequence[np.ndarray] | None = None,
-                        level_floor_db: float | None = -15.0) -> DecayRate:
-    """Decay rate of a validated :class:`MeasurementSet` (raises MeasurementError if invalid).
+                        level_floor_db: float | None = None, band_base: int = 10) -> DecayRate:
+    """Decay rate of a validated :class:`MeasurementSet` (raises MeasurementError if invalid), in
+    the quantity that was measured, on the measured lines (see :func:`band_energy_average` for the
+    rule on lines of any spacing). level_floor_db: None sums every position (EN 15461); see
+    :func:`decay_rate`.
 
     Coherence is not used to weight or drop frequencies; the FRFs are taken as given.
     """
     positions, values = mset.responses_matrix()
     return decay_rate(mset.frequency_hz, values, positions, direction=mset.direction, source="measured",
-                      bands=bands, level_floor_db=level_floor_db)
+                      bands=bands, level_floor_db=level_floor_db, quantity=mset.point.quantity,
+                      band_base=band_base)

@@ -14,7 +14,8 @@ from typing import Sequence
 import numpy as np
 
 from track_dyn_ros.model.coupling import solve_coupled
-from track_dyn_ros.model.decay import DecayRate, EN15461_POSITIONS_IN_SPANS, decay_rate
+from track_dyn_ros.model.decay import DEFAULT_QUANTITY, DecayRate, EN15461_POSITIONS_IN_SPANS, decay_rate
+from track_dyn_ros.model.measurement import conversion_factor
 from track_dyn_ros.model.pad import RailPad
 from track_dyn_ros.model.parameters import TrackParameters, load_preset
 from track_dyn_ros.model.rail import BeamRailModel, FERail, RailModel, _axis
@@ -234,13 +235,15 @@ class TrackModel:
         alpha = self.receptance(frequencies_hz, excitation_x=xe, response_x=xe + positions)
         return positions, alpha.T
 
-    def decay_rate(self, frequencies_hz=None, *, level_floor_db: float | None = -15.0,
-                   bands=None) -> DecayRate:
-        """EN 15461 decay rate of the model (the same function as for measurements)."""
+    def decay_rate(self, frequencies_hz=None, *, level_floor_db: float | None = None,
+                   bands=None, quantity: str = DEFAULT_QUANTITY, band_base: int = 10) -> DecayRate:
+        """EN 15461 decay rate of the model (the same function as for measurements): every position
+        summed unless ``level_floor_db`` is given, band energies of ``quantity``."""
         freqs = default_frequencies() if frequencies_hz is None else np.asarray(frequencies_hz, float)
         positions, alpha = self.en15461_responses(freqs)
-        return decay_rate(freqs, alpha, positions, direction=self.direction, source="model",
-                          bands=bands, level_floor_db=level_floor_db)
+        return decay_rate(freqs, alpha * conversion_factor(freqs, "receptance", quantity), positions,
+                          direction=self.direction, source="model", bands=bands,
+                          level_floor_db=level_floor_db, quantity=quantity, band_base=band_base)
 
 
 @dataclass(frozen=True)
@@ -255,10 +258,14 @@ class TrackResponse:
     point_mobility_mid_span: np.ndarray
     point_mobility_above_sleeper: np.ndarray
 
-    def decay_rate(self, *, level_floor_db: float | None = -15.0, bands=None) -> DecayRate:
-        return decay_rate(self.frequencies_hz, self.transfer_receptance, self.positions_m,
-                          direction=self.direction, source="model", bands=bands,
-                          level_floor_db=level_floor_db)
+    def decay_rate(self, *, level_floor_db: float | None = None, bands=None,
+                   quantity: str = DEFAULT_QUANTITY, band_base: int = 10) -> DecayRate:
+        """EN 15461 decay rate: every position summed unless ``level_floor_db`` is given, band
+        energies of ``quantity`` (default mobility)."""
+        f = self.frequencies_hz
+        return decay_rate(f, self.transfer_receptance * conversion_factor(f, "receptance", quantity),
+                          self.positions_m, direction=self.direction, source="model", bands=bands,
+                          level_floor_db=level_floor_db, quantity=quantity, band_base=band_base)
 
 
 # ---------------------------------------------------------------------- building blocks

@@ -36,8 +36,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--track-preset", default="track_a", help="preset the fit starts from (default track_a)")
     parser.add_argument("--model-variant", default="flexible_sleeper", help="model variant to fit")
     parser.add_argument("--fit-options", default="{}", help="fit options as a JSON object")
-    parser.add_argument("--level-floor-db", type=float, default=-15.0,
-                        help="EN 15461 level floor relative to the point FRF, dB (default -15)")
+    parser.add_argument("--level-floor-db", type=float, default=None,
+                        help="exclude, per band, positions more than this many dB (< 0) below the point FRF "
+                             "from the decay rate (the paper's analysis: -15); default: sum every position "
+                             "(EN 15461)")
     parser.add_argument("--estimator", choices=("fit", "none"), default="fit",
                         help="'fit' the track model to every set (default) or 'none' (decay rates only)")
     parser.add_argument("--quiet", action="store_true", help="print only the final summary line")
