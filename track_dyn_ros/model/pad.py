@@ -14,7 +14,8 @@ class RailPad:
 
     stiffness_vertical, stiffness_lateral: N/m (the pad's total; split over its springs by
     tributary width); loss_factor_vertical, loss_factor_lateral: - (k (1 + i eta), constant loss
-    factor as in §2.3).
+    factor as in §2.3); damping_vertical, damping_lateral: N s/m, a viscous part i omega c added to
+    it (default 0; e.g. to match a simulator whose pads are viscous, k + i omega c).
     Optional frequency dependence of the stiffness magnitude (the loss factor stays constant):
     ``frequency_exponent`` beta gives k(f) = k (f / reference_frequency_hz)^beta (stiffening for
     beta > 0); or ``stiffness_table`` = ((f_1, ..., f_n) Hz, (s_1, ..., s_n) factors), interpolated
@@ -28,8 +29,13 @@ class RailPad:
     frequency_exponent: float = 0.0
     reference_frequency_hz: float = 100.0
     stiffness_table: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+    damping_vertical: float = 0.0
+    damping_lateral: float = 0.0
 
     def __post_init__(self) -> None:
+        for name in ("damping_vertical", "damping_lateral"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name}: must be >= 0 N s/m")
         for name in ("stiffness_vertical", "stiffness_lateral"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name}: must be >= 0 N/m")
@@ -53,12 +59,13 @@ class RailPad:
         return factor
 
     def complex_stiffness(self, frequencies_hz, direction: str) -> np.ndarray:
-        """k(f) (1 + i eta) of the whole pad in 'vertical' or 'lateral', (nf,) complex N/m."""
+        """k(f) (1 + i eta) + i omega c of the whole pad in 'vertical' or 'lateral', (nf,) complex N/m."""
         if Direction.of(direction) is Direction.VERTICAL:
-            k, eta = self.stiffness_vertical, self.loss_factor_vertical
+            k, eta, c = self.stiffness_vertical, self.loss_factor_vertical, self.damping_vertical
         else:
-            k, eta = self.stiffness_lateral, self.loss_factor_lateral
-        return k * (1 + 1j * eta) * self.stiffness_factor(frequencies_hz)
+            k, eta, c = self.stiffness_lateral, self.loss_factor_lateral, self.damping_lateral
+        f = np.asarray(frequencies_hz, float)
+        return k * (1 + 1j * eta) * self.stiffness_factor(f) + 2j * np.pi * f * c
 
     def replace(self, **changes) -> "RailPad":
         from dataclasses import replace

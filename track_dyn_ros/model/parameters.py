@@ -114,6 +114,19 @@ def _count(name: str, value: Any) -> int:
     return value
 
 
+def _optional(check: Callable[[str, Any], Any]) -> Callable[[str, Any], Any]:
+    """``check``, or None passed through (an optional field)."""
+    def optional(name: str, value: Any) -> Any:
+        return None if value is None else check(name, value)
+    return optional
+
+
+#: Flat fields that may be left out of a preset (their defaults apply).
+_OPTIONAL_FLAT = ("rail_section", "n_sleepers", "rail_beam_area", "rail_beam_second_moment_vertical",
+                  "rail_beam_second_moment_lateral", "rail_beam_shear_coefficient_vertical",
+                  "rail_beam_shear_coefficient_lateral", "pad_damping_vertical", "pad_damping_lateral")
+
+
 def _apply_checks(obj: Any, checks: Mapping[str, Callable[[str, Any], Any]]) -> None:
     for name, check in checks.items():
         object.__setattr__(obj, name, check(name, getattr(obj, name)))
@@ -204,7 +217,12 @@ class SleeperParameters(_Component):
 @dataclass(frozen=True, kw_only=True)
 class RailParameters(_Component):
     """The rail: section (name of the cross-section, e.g. "56E1"), youngs_modulus (Pa),
-    poisson_ratio (-), density (kg/m^3), loss_factor_vertical / _lateral (-, hysteretic)."""
+    poisson_ratio (-), density (kg/m^3), loss_factor_vertical / _lateral (-, hysteretic).
+
+    Beam-rail section constants (used only by the Timoshenko beam rail, 'beam'; None: the
+    section's own constants, beam_rail.RAIL_56E1): beam_area (m^2), beam_second_moment_vertical /
+    _lateral (m^4), beam_shear_coefficient_vertical / _lateral (-, Timoshenko k in (0, 1]).
+    """
 
     section: str = "56E1"
     youngs_modulus: float
@@ -212,10 +230,26 @@ class RailParameters(_Component):
     density: float
     loss_factor_vertical: float
     loss_factor_lateral: float
+    beam_area: float | None = None
+    beam_second_moment_vertical: float | None = None
+    beam_second_moment_lateral: float | None = None
+    beam_shear_coefficient_vertical: float | None = None
+    beam_shear_coefficient_lateral: float | None = None
 
     _CHECKS = {"section": _text, "youngs_modulus": _positive, "poisson_ratio": _poisson,
                "density": _positive, "loss_factor_vertical": _loss_factor,
-               "loss_factor_lateral": _loss_factor}
+               "loss_factor_lateral": _loss_factor,
+               "beam_area": _optional(_positive), "beam_second_moment_vertical": _optional(_positive),
+               "beam_second_moment_lateral": _optional(_positive),
+               "beam_shear_coefficient_vertical": _optional(_shear_coefficient),
+               "beam_shear_coefficient_lateral": _optional(_shear_coefficient)}
+
+    def beam_constants(self) -> dict[str, float]:
+        """The beam section constants set here (BeamSectionConstants field names), for
+        dataclasses.replace of the section's own constants."""
+        names = ("area", "second_moment_vertical", "second_moment_lateral", "shear_coefficient_vertical",
+                 "shear_coefficient_lateral")
+        return {n: getattr(self, f"beam_{n}") for n in names if getattr(self, f"beam_{n}") is not None}
 
     def loss_factor(self, direction: Any) -> float:
         """The rail loss factor of ``direction`` ('vertical' or 'lateral')."""
@@ -225,15 +259,19 @@ class RailParameters(_Component):
 @dataclass(frozen=True, kw_only=True)
 class PadParameters(_Component):
     """One rail pad: stiffness_vertical / _lateral (N/m, per pad), loss_factor_vertical / _lateral
-    (-; the pad stiffness is k(1 + i eta))."""
+    (-), damping_vertical / _lateral (N s/m, viscous, default 0): the pad stiffness is
+    k(1 + i eta) + i omega c (hysteretic, viscous, or both)."""
 
     stiffness_vertical: float
     stiffness_lateral: float
     loss_factor_vertical: float
     loss_factor_lateral: float
+    damping_vertical: float = 0.0
+    damping_lateral: float = 0.0
 
     _CHECKS = {"stiffness_vertical": _positive, "stiffness_lateral": _positive,
-               "loss_factor_vertical": _loss_factor, "loss_factor_lateral": _loss_factor}
+               "loss_factor_vertical": _loss_factor, "loss_factor_lateral": _loss_factor,
+               "damping_vertical": _non_negative, "damping_lateral": _non_negative}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -268,9 +306,12 @@ def _axis_name(direction: Any) -> str:
 #: ``to_dict`` use these; they are also attributes of :class:`TrackParameters`.
 FLAT_FIELDS: dict[str, tuple[str, str]] = {
     **{f"rail_{k}": ("rail", k) for k in ("section", "youngs_modulus", "poisson_ratio", "density",
-                                          "loss_factor_vertical", "loss_factor_lateral")},
+                                          "loss_factor_vertical", "loss_factor_lateral", "beam_area",
+                                          "beam_second_moment_vertical", "beam_second_moment_lateral",
+                                          "beam_shear_coefficient_vertical", "beam_shear_coefficient_lateral")},
     **{f"pad_{k}": ("pad", k) for k in ("stiffness_vertical", "stiffness_lateral",
-                                        "loss_factor_vertical", "loss_factor_lateral")},
+                                        "loss_factor_vertical", "loss_factor_lateral", "damping_vertical",
+                                        "damping_lateral")},
     **{f"ballast_{k}": ("ballast", k) for k in ("stiffness_vertical", "stiffness_lateral",
                                                 "damping_vertical", "damping_lateral")},
 }
@@ -341,8 +382,10 @@ class TrackParameters:
         return _replace(self, top)
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain dict in the flat preset format (JSON/TOML compatible); ``sleeper`` becomes a dict."""
-        return {k: self.sleeper.to_dict() if k == "sleeper" else getattr(self, k) for k in _FLAT_ORDER}
+        """Plain dict in the flat preset format (JSON/TOML compatible); ``sleeper`` becomes a dict.
+        Optional fields left unset (None) are left out."""
+        out = {k: self.sleeper.to_dict() if k == "sleeper" else getattr(self, k) for k in _FLAT_ORDER}
+        return {k: v for k, v in out.items() if v is not None}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "TrackParameters":
@@ -353,7 +396,7 @@ class TrackParameters:
         unknown = sorted(set(data) - set(_FLAT_ORDER))
         if unknown:
             raise ParameterError(unknown[0], "unknown field for TrackParameters")
-        required = [k for k in _FLAT_ORDER if k not in ("rail_section", "n_sleepers")]
+        required = [k for k in _FLAT_ORDER if k not in _OPTIONAL_FLAT]
         missing = [k for k in required if k not in data]
         if missing:
             raise ParameterError(missing[0], "missing (required by TrackParameters)")

@@ -11,6 +11,7 @@ Both give DOF-space vectors that the residue sum of :mod:`waveguide` projects on
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
 from typing import Protocol
@@ -18,7 +19,7 @@ from typing import Protocol
 import numpy as np
 
 from track_dyn_ros.model import quad8
-from track_dyn_ros.model.beam_rail import BeamRail, timoshenko_rail
+from track_dyn_ros.model.beam_rail import RAIL_56E1, BeamRail, BeamSectionConstants, timoshenko_rail
 from track_dyn_ros.model.section import RailSection, pad_spring_layout, rail_56e1
 from track_dyn_ros.model.waveguide import (DEFAULT_N_WAVES, FreeRailWaves, WaveguideMatrices,
                                            solve_free_waves)
@@ -174,8 +175,11 @@ class BeamRailModel(_WavesMixin):
     def rail_56e1(cls, *, youngs_modulus: float = 210e9, poisson_ratio: float = 0.3,
                   density: float = 7850.0, loss_factor_vertical: float = 0.01,
                   loss_factor_lateral: float = 0.01,
-                  directions: tuple[str, ...] = ("vertical", "lateral")) -> "BeamRailModel":
-        beam = timoshenko_rail(youngs_modulus=youngs_modulus, poisson_ratio=poisson_ratio,
+                  directions: tuple[str, ...] = ("vertical", "lateral"),
+                  constants: BeamSectionConstants = RAIL_56E1) -> "BeamRailModel":
+        """The 56E1 rail as a beam; ``constants`` (area, second moments, shear coefficients, ...)
+        default to the 56E1 section's own (beam_rail.RAIL_56E1)."""
+        beam = timoshenko_rail(constants, youngs_modulus=youngs_modulus, poisson_ratio=poisson_ratio,
                                density=density, loss_factor_vertical=loss_factor_vertical,
                                loss_factor_lateral=loss_factor_lateral, directions=directions)
         return cls(beam, rail_56e1("mesh1"), "Timoshenko beam rail 56E1 (bending + torsion)")
@@ -216,9 +220,11 @@ def _fe_rail(mesh: str, e: float, nu: float, rho: float, eta: float) -> FERail:
 
 
 @lru_cache(maxsize=16)
-def _beam_rail(e: float, nu: float, rho: float, eta: float) -> BeamRailModel:
+def _beam_rail(e: float, nu: float, rho: float, eta: float,
+               constants: tuple[tuple[str, float], ...] = ()) -> BeamRailModel:
     return BeamRailModel.rail_56e1(youngs_modulus=e, poisson_ratio=nu, density=rho,
-                                   loss_factor_vertical=eta, loss_factor_lateral=eta)
+                                   loss_factor_vertical=eta, loss_factor_lateral=eta,
+                                   constants=dataclasses.replace(RAIL_56E1, **dict(constants)))
 
 
 def build_fe_rail(params, direction: str, mesh: str = "mesh1") -> FERail:
@@ -229,10 +235,12 @@ def build_fe_rail(params, direction: str, mesh: str = "mesh1") -> FERail:
 
 
 def build_beam_rail(params, direction: str, mesh: str = "mesh1") -> BeamRailModel:
-    """The Timoshenko-beam 56E1 rail (with torsion) with the loss factor of ``direction`` (cached)."""
+    """The Timoshenko-beam 56E1 rail (with torsion) with the loss factor of ``direction`` and the
+    beam section constants of ``params.rail`` (those not set: RAIL_56E1's) (cached)."""
     _check_section(params)
     r = params.rail
-    return _beam_rail(r.youngs_modulus, r.poisson_ratio, r.density, r.loss_factor(direction))
+    return _beam_rail(r.youngs_modulus, r.poisson_ratio, r.density, r.loss_factor(direction),
+                      tuple(sorted(r.beam_constants().items())))
 
 
 def _register() -> None:

@@ -13,7 +13,9 @@ from typing import Sequence
 import numpy as np
 
 from track_dyn_ros.model.coupling import solve_coupled
-from track_dyn_ros.model.decay import DEFAULT_QUANTITY, DecayRate, EN15461_POSITIONS_IN_SPANS, decay_rate
+from track_dyn_ros.model.band_grid import DEFAULT_BAND_INTERVALS, band_grid
+from track_dyn_ros.model.decay import (DEFAULT_QUANTITY, EN15461_POSITIONS_IN_SPANS, DecayRate, band_energy_average,
+                                      decay_rate, default_bands)
 from track_dyn_ros.model.measurement import conversion_factor
 from track_dyn_ros.model.pad import RailPad
 from track_dyn_ros.model.direction import Direction
@@ -235,14 +237,35 @@ class TrackModel:
         return positions, alpha.T
 
     def decay_rate(self, frequencies_hz=None, *, level_floor_db: float | None = None,
-                   bands=None, quantity: str = DEFAULT_QUANTITY, band_base: int = 10) -> DecayRate:
+                   bands=None, quantity: str = DEFAULT_QUANTITY, band_base: int = 10,
+                   band_intervals: int | None = DEFAULT_BAND_INTERVALS) -> DecayRate:
         """EN 15461 decay rate of the model (the same function as for measurements): every position
-        summed unless ``level_floor_db`` is given, band energies of ``quantity``."""
+        summed unless ``level_floor_db`` is given, band energies of ``quantity``. With
+        ``band_intervals`` (default) the band energies come from the model evaluated on its own
+        band-aware grid (that many equal ln-f steps per band, :mod:`band_grid`), so they do not
+        depend on ``frequencies_hz``, which then only sets the range of bands; None integrates
+        the lines of ``frequencies_hz``."""
         freqs = default_frequencies() if frequencies_hz is None else np.asarray(frequencies_hz, float)
+        if band_intervals is not None:
+            centres, lower, upper = bands if bands is not None else default_bands(freqs, band_base)
+            bands = (centres, lower, upper)
+            freqs = band_grid(lower, upper, band_intervals)
         positions, alpha = self.en15461_responses(freqs)
         return decay_rate(freqs, alpha * conversion_factor(freqs, "receptance", quantity), positions,
                           direction=self.direction, source="model", bands=bands,
                           level_floor_db=level_floor_db, quantity=quantity, band_base=band_base)
+
+    def band_point_mobility(self, bands=None, *, at: str = "mid_span", frequencies_hz=None,
+                            band_base: int = 10, band_intervals: int = DEFAULT_BAND_INTERVALS) -> np.ndarray:
+        """Band averages of |Y|^2 of the point mobility (nb,) (m s^-1 N^-1)^2 on the band-aware grid
+        (``bands`` default: the bands 50 Hz - 5 kHz that ``frequencies_hz`` covers, default grid)."""
+        if bands is None:
+            f = default_frequencies() if frequencies_hz is None else np.asarray(frequencies_hz, float)
+            bands = default_bands(f, band_base)
+        _, lower, upper = bands
+        freqs = band_grid(lower, upper, band_intervals)
+        y = self.point_mobility(freqs, at)
+        return band_energy_average(freqs, np.abs(y)[None] ** 2, lower, upper)[0]
 
 
 @dataclass(frozen=True)
