@@ -75,7 +75,9 @@ class PreparedSet:
     measured 20 log10 |Y / (1 m s^-1 N^-1)|; mobility_variance_db2 (nf,) its random-error variance.
     n_bands_total: bands the data cover before the validity checks (for reporting).
     position_scatter_db: the estimated position-to-position scatter of the band levels (dB, 0 if
-    not estimated), included in decay_covariance_db2.
+    not estimated), included in decay_covariance_db2. positions_kept: (n_pos, nb) which positions
+    (sorted by distance) each valid band summed — all of them unless a level floor was asked for
+    (None: the first positions_used ones).
     """
 
     label: str
@@ -97,6 +99,7 @@ class PreparedSet:
     mobility_variance_db2: np.ndarray
     n_bands_total: int
     position_scatter_db: float = 0.0
+    positions_kept: np.ndarray | None = None
 
     @property
     def distances_m(self) -> np.ndarray:
@@ -323,13 +326,17 @@ def prepare_measurement_set(mset: MeasurementSet, *, label: str = "", points_per
     empty = np.zeros(0)
     band_c = band_l = band_u = level = empty
     used = np.zeros(0, int)
+    kept = None
     cov = np.zeros((0, 0))
     scatter = 0.0
     if len(mset.transfers) and centres.size:
         distances = np.abs(offsets)
         order = np.argsort(distances, kind="stable")
-        measured = decay_rate(f, values[order], distances[order], direction=direction, source="measured",
-                              bands=(centres, lower, upper), level_floor_db=level_floor_db)
+        # the measured decay rate on every measured line of the band range (not the thinned fit lines)
+        lines = fit_lines(f_all, f_min, f_max, None)
+        measured = decay_rate(f_all[lines], values_all[:, lines][order], distances[order], direction=direction,
+                              source="measured", bands=(centres, lower, upper), level_floor_db=level_floor_db,
+                              quantity=quantity)
         valid = measured.positions_used >= 2
         if point_coherence is not None:
             band_coherence = band_energy_average(f, point_coherence[None, :], lower, upper)[0]
@@ -338,6 +345,7 @@ def prepare_measurement_set(mset: MeasurementSet, *, label: str = "", points_per
         if valid.any():
             band_c, band_l, band_u = centres[valid], lower[valid], upper[valid]
             used = measured.positions_used[valid].astype(int)
+            kept = measured.positions_kept[:, valid]
             level = measured.decay_level_db()[valid]
             cov = _decay_covariance(f, values[order], eps[order], distances[order], band_l, band_u, used)
         if position_scatter:
@@ -363,7 +371,7 @@ def prepare_measurement_set(mset: MeasurementSet, *, label: str = "", points_per
         decay_covariance_db2=_readonly(cov), mobility_mask=_readonly(mask),
         mobility_level_db=_readonly(np.where(mask, mob_level, np.nan)),
         mobility_variance_db2=_readonly(mob_var), n_bands_total=int(centres.size),
-        position_scatter_db=scatter)
+        position_scatter_db=scatter, positions_kept=None if kept is None else _readonly(kept))
 
 
 def prepare_all(msets: Sequence[MeasurementSet], **options) -> list[PreparedSet]:

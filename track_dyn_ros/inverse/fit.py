@@ -115,7 +115,10 @@ class FitOptions:
     """Numerical options of the fit.
 
     points_per_decade: fit lines per decade (measured lines are thinned to this; None keeps all).
-    band_range_hz: one-third-octave bands considered. level_floor_db: None (default) sums every position (EN 15461); a negative floor (dB) excludes positions below it (the paper: -15).
+    band_range_hz: one-third-octave bands considered. level_floor_db: None (default) sums every position (EN 15461); a
+    negative floor (dB) excludes positions below it (the paper: -15). band_tolerance_db: the model's
+    band energies in the refinement on a band-aware grid refined to this estimate (dB; the
+    measured error is about a third of it, bench/RESULTS.md); None: on the fit lines.
     min_coherence: bands/lines with a lower (point-FRF) coherence are not used. position_scatter:
     estimate the position-to-position scatter of the transfer levels from the data and include
     the decay-rate error it causes (inverse.data.position_scatter_db). bounds: per parameter
@@ -138,6 +141,7 @@ class FitOptions:
     points_per_decade: float | None = 50.0
     band_range_hz: tuple[float, float] = DEFAULT_BAND_RANGE_HZ
     level_floor_db: float | None = None
+    band_tolerance_db: float | None = 0.2
     min_coherence: float = 0.5
     position_scatter: bool = True
     bounds: Mapping[str, tuple[float, float]] | None = None
@@ -167,6 +171,9 @@ class FitOptions:
             raise ValueError("global_box_factor: must be > 1")
         if not 0 <= self.min_coherence < 1:
             raise ValueError("min_coherence: must lie in [0, 1)")
+        if self.band_tolerance_db is not None and not (isinstance(self.band_tolerance_db, (int, float))
+                                                       and 0 < self.band_tolerance_db < 10):
+            raise ValueError(f"band_tolerance_db: a number of dB in (0, 10) or None (got {self.band_tolerance_db!r})")
         if self.bootstrap < 0 or self.bootstrap_block < 1:
             raise ValueError("bootstrap >= 0 and bootstrap_block >= 1 required")
 
@@ -584,7 +591,8 @@ def prepare_forwards(problem: FitProblem, model: ModelSpec, options: FitOptions,
     for d in problem.directions:
         grids = {s.frequency_hz.tobytes() for s in full_sets[d]}
         parent = full_sets[d][0].frequency_hz if len(grids) == 1 else None
-        run.forwards_full[d] = DirectionForward(base, d, model, full_sets[d])
+        run.forwards_full[d] = DirectionForward(base, d, model, full_sets[d],
+                                                band_tolerance_db=options.band_tolerance_db)
         full_n = model.n_sleepers or base.n_sleepers
         cheap_spec = replace(model, n_sleepers=min(options.global_n_sleepers, full_n),
                              rail=options.global_rail or model.rail)

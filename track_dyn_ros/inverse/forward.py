@@ -21,7 +21,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from track_dyn_ros.model.decay import decay_rate
+from track_dyn_ros.model.band_grid import adaptive_band_grid
+from track_dyn_ros.model.decay import DB_PER_NEPER_POWER, band_energy_average, kept_position_weights, position_weights
 from track_dyn_ros.model.measurement import Quantity, conversion_factor
 from track_dyn_ros.model.parameters import TrackParameters
 from track_dyn_ros.model.spec import ModelSpec
@@ -80,23 +81,24 @@ class Prediction:
     receptance: np.ndarray
 
 
-def model_decay_level_db(prepared: PreparedSet, responses: np.ndarray) -> np.ndarray:
-    """10 log10(decay) in the set's valid bands from FRFs (n_pos, nf) in the set's quantity,
-    summing in each band the positions the measurement used there (decay_rate with no floor on
-    that many positions)."""
+def model_decay_level_db(prepared: PreparedSet, responses: np.ndarray,
+                         frequency_hz: np.ndarray | None = None) -> np.ndarray:
+    """10 log10(decay) in the set's valid bands from FRFs (n_pos, nf) in the set's quantity, on
+    ``frequency_hz`` (default the set's fit lines), summing in each band the positions the
+    measurement summed there (all of them unless a level floor was asked for)."""
     out = np.empty(prepared.n_bands)
     if prepared.n_bands == 0:
         return out
+    f = prepared.frequency_hz if frequency_hz is None else frequency_hz
     distances = prepared.distances_m
     order = np.argsort(distances, kind="stable")
     d, r = distances[order], responses[order]
-    for n in np.unique(prepared.positions_used):
-        sel = prepared.positions_used == n
-        rate = decay_rate(prepared.frequency_hz, r[:n], d[:n], direction=prepared.direction, source="model",
-                          bands=(prepared.band_centres_hz[sel], prepared.band_lower_hz[sel],
-                                 prepared.band_upper_hz[sel]), level_floor_db=None)
-        out[sel] = rate.decay_level_db()
-    return out
+    kept = prepared.positions_kept
+    if kept is None:
+        kept = np.arange(d.size)[:, None] < prepared.positions_used[None, :]
+    energy = band_energy_average(f, np.abs(r) ** 2, prepared.band_lower_hz, prepared.band_upper_hz)
+    total = np.sum(energy / energy[0] * kept_position_weights(d, kept), axis=0)
+    return 10.0 * np.log10(DB_PER_NEPER_POWER / total)
 
 
 class DirectionForward:
@@ -105,10 +107,15 @@ class DirectionForward:
     ``base``: the track parameters (fixed properties); ``spec``: the model; ``sets``: the prepared
     sets of this direction; ``frequency_subset_of``: optionally a parent grid (Hz) whose waves are
     already cached, of which the sets' lines are a subset (the waves are then sliced, not solved).
+    ``band_tolerance_db``: None computes the model's band energies on the sets' fit lines; a
+    tolerance (dB) computes them on a band-aware grid refined once, with ``base``, where the
+    decay-rate integrands need it (:func:`~track_dyn_ros.model.band_grid.adaptive_band_grid`, the
+    fit lines as its start), and kept for every trial: the band values then do not depend on the
+    measured grid (issue 11; bench/RESULTS.md has the accuracy and the cost).
     """
 
     def __init__(self, base: TrackParameters, direction: str, spec: ModelSpec, sets: Sequence[PreparedSet], *,
-                 frequency_subset_of: np.ndarray | None = None) -> None:
+                 frequency_subset_of: np.ndarray | None = None, band_tolerance_db: float | None = None) -> None:
         if any(s.direction != direction for s in sets):
             raise ValueError("DirectionForward: all sets must be of its direction")
         self.direction = direction
@@ -132,9 +139,45 @@ class DirectionForward:
                 [self.centre_x + self.sets[i].excitation_offset_m + self.sets[i].response_offsets_m
                  for i in members]), 9))
             self._groups.append((members, exc, resp))
+        self._band_grids: list[np.ndarray | None] = [None] * len(self._groups)
+        if band_tolerance_db is not None:
+            model = spec.build(template, base, None)
+            for g, (members, exc, resp) in enumerate(self._groups):
+                self._band_grids[g] = self._band_grid(model, members, exc, resp, band_tolerance_db)
+
+    def _band_grid(self, model, members, exc, resp, tolerance_db) -> np.ndarray | None:
+        """The group's band-aware grid: refined where |FRF_0|^2 or sum_n |FRF_n|^2 dx_n of any of its
+        sets needs it for ``tolerance_db`` (dB) in the set's valid bands; None if no set has bands."""
+        with_bands = [i for i in members if self.sets[i].n_bands]
+        if not with_bands:
+            return None
+        lower = np.unique(np.concatenate([self.sets[i].band_lower_hz for i in with_bands]))
+        upper = np.unique(np.concatenate([self.sets[i].band_upper_hz for i in with_bands]))
+        point = self.sets[members[0]].rail_point
+
+        def integrands(f):
+            alpha = model.receptance(f, excitation_x=exc, response_x=resp, excitation_point=point,
+                                     response_point=point)
+            rows = []
+            for i in with_bands:
+                s = self.sets[i]
+                xe = self.centre_x + s.excitation_offset_m
+                e = int(np.argmin(np.abs(exc - xe)))
+                idx = [int(np.argmin(np.abs(resp - (xe + o)))) for o in s.response_offsets_m]
+                power = np.abs(alpha[:, idx, e].T * conversion_factor(f, Quantity.RECEPTANCE, s.quantity)) ** 2
+                order = np.argsort(np.abs(s.response_offsets_m), kind="stable")
+                dx = position_weights(np.abs(s.response_offsets_m)[order], len(order) - 1)
+                rows += [power[order[0]], dx @ power[order]]
+            return np.array(rows)
+
+        f_lines = self.sets[members[0]].frequency_hz
+        grid, _ = adaptive_band_grid(integrands, lower, upper, tolerance_db=tolerance_db, start=f_lines,
+                                     initial_intervals=1)
+        return grid
 
     def frequencies(self) -> list[np.ndarray]:
-        return [self.sets[m[0]].frequency_hz for m, _, _ in self._groups]
+        return [self.sets[m[0]].frequency_hz if b is None else np.union1d(self.sets[m[0]].frequency_hz, b)
+                for (m, _, _), b in zip(self._groups, self._band_grids)]
 
     def predict(self, params: TrackParameters, values: Mapping[str, float] | None = None) -> list[Prediction]:
         """Model values for every set (in the order of ``sets``) with the pads and ballast of
@@ -142,12 +185,14 @@ class DirectionForward:
         model = self.spec.build(self.template, params, values)
         self.n_evaluations += 1
         out: list[Prediction | None] = [None] * len(self.sets)
-        for members, exc, resp in self._groups:
+        for (members, exc, resp), band_f in zip(self._groups, self._band_grids):
             first = self.sets[members[0]]
             f = first.frequency_hz
             point = first.rail_point
-            alpha = model.receptance(f, excitation_x=exc, response_x=resp, excitation_point=point,
-                                     response_point=point)                       # (nf, R, E)
+            solve_f = f if band_f is None else np.union1d(f, band_f)
+            alpha_all = model.receptance(solve_f, excitation_x=exc, response_x=resp, excitation_point=point,
+                                         response_point=point)                   # (nf, R, E)
+            alpha = alpha_all if band_f is None else alpha_all[np.searchsorted(solve_f, f)]
             for i in members:
                 s = self.sets[i]
                 xe = self.centre_x + s.excitation_offset_m
@@ -155,8 +200,13 @@ class DirectionForward:
                 rows = [int(np.argmin(np.abs(resp - (xe + o)))) for o in s.response_offsets_m]
                 receptance = alpha[:, rows, e].T                                  # (n_pos, nf)
                 mobility = 2j * np.pi * f * receptance[0]
-                frf = receptance * conversion_factor(f, Quantity.RECEPTANCE, s.quantity)
-                out[i] = Prediction(decay_level_db=model_decay_level_db(s, frf),
+                if band_f is None:
+                    decay = model_decay_level_db(s, receptance * conversion_factor(f, Quantity.RECEPTANCE, s.quantity))
+                else:
+                    band_r = alpha_all[np.searchsorted(solve_f, band_f)][:, rows, e].T
+                    decay = model_decay_level_db(
+                        s, band_r * conversion_factor(band_f, Quantity.RECEPTANCE, s.quantity), band_f)
+                out[i] = Prediction(decay_level_db=decay,
                                     mobility_level_db=DB_PER_NEPER_AMPLITUDE * np.log(np.abs(mobility)),
                                     point_mobility=mobility, receptance=receptance)
         return out  # type: ignore[return-value]

@@ -8,16 +8,23 @@ ln f across each band, the band edges included, integrated by the rule of
 measurement.md "Band values independent of the grid"): against 256 intervals per band the largest
 error over the 50 Hz - 5 kHz bands is 0.016 dB (decay rate) / 0.008 dB (band mobility) at 32
 intervals, 0.15 / 0.14 dB at 16, 0.7 / 1.3 dB on the paper's grid; Gauss-Legendre nodes per band
-converge slower on these peaky spectra (0.3 dB with 16 nodes), so equal steps are used.
+converge slower on these peaky spectra (0.3 dB with 16 nodes), so equal steps are used. Sharp peaks
+(pinned-pinned, cut-on) occupy a few bands only: :func:`adaptive_band_grid` bisects only the intervals
+whose midpoint departs from the straight line, and reaches the same accuracy with 3-4x fewer
+frequencies (the model's default, :data:`DEFAULT_BAND_TOLERANCE_DB`).
 """
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["DEFAULT_BAND_INTERVALS", "band_grid"]
+__all__ = ["DEFAULT_BAND_INTERVALS", "DEFAULT_BAND_TOLERANCE_DB", "band_grid", "adaptive_band_grid"]
 
-#: Equal ln-f steps per one-third-octave band of the model's band-aware grid (0.05 dB, see above).
+#: Equal ln-f steps per one-third-octave band of the uniform band-aware grid (0.05 dB, see above).
 DEFAULT_BAND_INTERVALS = 32
+#: Tolerance of the adaptive band-aware grid the model uses by default: measured errors <= 0.035 dB
+#: (decay rate) / 0.04 dB (band mobility) with 150-200 frequencies for 50 Hz - 5 kHz (beam rail +
+#: mass sleepers, Tracks A and B, vertical and lateral; docs/measurement.md).
+DEFAULT_BAND_TOLERANCE_DB = 0.1
 
 
 def band_grid(lower_hz: np.ndarray, upper_hz: np.ndarray, intervals: int = DEFAULT_BAND_INTERVALS) -> np.ndarray:
@@ -34,3 +41,58 @@ def band_grid(lower_hz: np.ndarray, upper_hz: np.ndarray, intervals: int = DEFAU
     f = np.sort(f)
     keep = np.r_[True, np.diff(f) > 1e-9 * f[1:]]
     return f[keep]
+
+
+def adaptive_band_grid(evaluate, lower_hz: np.ndarray, upper_hz: np.ndarray, *, tolerance_db: float = 0.05,
+                       start: np.ndarray | None = None, initial_intervals: int = 4,
+                       max_intervals: int = 256) -> tuple[np.ndarray, np.ndarray]:
+    """A grid refined where the band integrals need it, for spectra that ``evaluate`` gives.
+
+    ``evaluate(f)`` returns non-negative spectra (k, nf) at frequencies f (Hz), e.g. |Y_0|^2 and
+    sum_n |Y_n|^2 dx_n of a decay rate. Start: ``initial_intervals`` equal ln-f steps per band
+    (plus the lines ``start`` inside the bands). Each pass bisects (in ln f) every interval whose
+    local error estimate — the midpoint's deviation from the straight line between the interval's
+    ends, times the interval's width, relative to the band integral — exceeds the share of the
+    tolerance the band allows (an interval of width h gets h/B of 10^(tol/10) - 1), for any of the
+    spectra; it stops when no interval needs it or an interval would be narrower than the band's
+    width / ``max_intervals``. Returns (frequencies (nf,), spectra (k, nf)) of the final grid; the
+    band integrals on it by :func:`~track_dyn_ros.model.decay.band_energy_average` are within about
+    ``tolerance_db`` of converged ones (measured in bench/bench_band_grid.py).
+    """
+    if not tolerance_db > 0:
+        raise ValueError(f"tolerance_db: must be > 0 (got {tolerance_db!r})")
+    lower = np.atleast_1d(np.asarray(lower_hz, float))
+    upper = np.atleast_1d(np.asarray(upper_hz, float))
+    f = band_grid(lower, upper, initial_intervals)
+    if start is not None:
+        s = np.asarray(start, float)
+        s = s[(s > lower.min()) & (s < upper.max())]
+        f = np.unique(np.concatenate([f, s]))
+    values = np.atleast_2d(np.asarray(evaluate(f), float))
+    rel = 10.0 ** (tolerance_db / 10.0) - 1.0
+    while True:
+        u = np.log(f)
+        band = np.clip(np.searchsorted(upper, 0.5 * (f[:-1] + f[1:])), 0, lower.size - 1)    # band of each interval
+        inside = (f[:-1] >= lower[band] * (1 - 1e-12)) & (f[1:] <= upper[band] * (1 + 1e-12))
+        width_u = np.log(upper / lower)[band]
+        h = np.diff(u)
+        candidates = inside & (h > width_u / max_intervals * 1.5)
+        if not candidates.any():
+            break
+        mid = np.exp(0.5 * (u[:-1] + u[1:]))[candidates]
+        new = np.atleast_2d(np.asarray(evaluate(mid), float))
+        linear = 0.5 * (values[:, :-1] + values[:, 1:])[:, candidates]
+        # band integrals (per unit ln f) on the current grid, for the relative measure
+        band_int = np.zeros((values.shape[0], lower.size))
+        seg = 0.5 * (values[:, :-1] + values[:, 1:]) * h
+        np.add.at(band_int.T, band[inside], seg[:, inside].T)
+        scale = np.maximum(band_int[:, band[candidates]], 1e-300)
+        err = np.abs(new - linear) * h[candidates] / scale
+        need = np.any(err > rel * h[candidates] / width_u[candidates], axis=0)
+        keep = mid[need]
+        if keep.size == 0:
+            break
+        order = np.argsort(np.concatenate([f, keep]))
+        f = np.concatenate([f, keep])[order]
+        values = np.concatenate([values, new[:, need]], axis=1)[:, order]
+    return f, values

@@ -13,9 +13,9 @@ from typing import Sequence
 import numpy as np
 
 from track_dyn_ros.model.coupling import solve_coupled
-from track_dyn_ros.model.band_grid import DEFAULT_BAND_INTERVALS, band_grid
+from track_dyn_ros.model.band_grid import DEFAULT_BAND_INTERVALS, DEFAULT_BAND_TOLERANCE_DB, adaptive_band_grid, band_grid
 from track_dyn_ros.model.decay import (DEFAULT_QUANTITY, EN15461_POSITIONS_IN_SPANS, DecayRate, band_energy_average,
-                                      decay_rate, default_bands)
+                                      decay_rate, default_bands, position_weights)
 from track_dyn_ros.model.measurement import conversion_factor
 from track_dyn_ros.model.pad import RailPad
 from track_dyn_ros.model.direction import Direction
@@ -238,17 +238,37 @@ class TrackModel:
 
     def decay_rate(self, frequencies_hz=None, *, level_floor_db: float | None = None,
                    bands=None, quantity: str = DEFAULT_QUANTITY, band_base: int = 10,
-                   band_intervals: int | None = DEFAULT_BAND_INTERVALS) -> DecayRate:
+                   band_intervals: int | None = None,
+                   band_tolerance_db: float | None = DEFAULT_BAND_TOLERANCE_DB) -> DecayRate:
         """EN 15461 decay rate of the model (the same function as for measurements): every position
-        summed unless ``level_floor_db`` is given, band energies of ``quantity``. With
-        ``band_intervals`` (default) the band energies come from the model evaluated on its own
-        band-aware grid (that many equal ln-f steps per band, :mod:`band_grid`), so they do not
-        depend on ``frequencies_hz``, which then only sets the range of bands; None integrates
-        the lines of ``frequencies_hz``."""
+        summed unless ``level_floor_db`` is given, band energies of ``quantity``. The band energies
+        come from the model evaluated on its own band-aware grid, so they do not depend on
+        ``frequencies_hz``, which then only sets the range of bands: by default refined adaptively
+        to ``band_tolerance_db`` (:func:`band_grid.adaptive_band_grid`; 0.1 dB gives <= 0.05 dB
+        against 256 lines per band, docs/measurement.md), or ``band_intervals`` equal ln-f steps per
+        band (32 for 0.05 dB) if that is given. Both None: the lines of ``frequencies_hz``."""
         freqs = default_frequencies() if frequencies_hz is None else np.asarray(frequencies_hz, float)
-        if band_intervals is not None:
+        if band_intervals is not None or band_tolerance_db is not None:
             centres, lower, upper = bands if bands is not None else default_bands(freqs, band_base)
             bands = (centres, lower, upper)
+        if band_intervals is None and band_tolerance_db is not None:
+            weights = position_weights(np.asarray(EN15461_POSITIONS_IN_SPANS) * self.sleeper_spacing,
+                                       len(EN15461_POSITIONS_IN_SPANS) - 1)
+            found: dict[float, np.ndarray] = {}
+
+            def integrands(f):
+                _, a = self.en15461_responses(f)
+                a = a * conversion_factor(f, "receptance", quantity)
+                found.update(zip(f.tolist(), a.T))
+                power = np.abs(a) ** 2
+                return np.vstack([power[0], weights @ power])
+
+            freqs, _ = adaptive_band_grid(integrands, lower, upper, tolerance_db=band_tolerance_db)
+            positions = np.asarray(EN15461_POSITIONS_IN_SPANS) * self.sleeper_spacing
+            return decay_rate(freqs, np.array([found[v] for v in freqs.tolist()]).T, positions,
+                              direction=self.direction, source="model", bands=bands,
+                              level_floor_db=level_floor_db, quantity=quantity, band_base=band_base)
+        if band_intervals is not None:
             freqs = band_grid(lower, upper, band_intervals)
         positions, alpha = self.en15461_responses(freqs)
         return decay_rate(freqs, alpha * conversion_factor(freqs, "receptance", quantity), positions,

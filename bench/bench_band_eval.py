@@ -1,0 +1,87 @@
+#!/usr/bin/env python3
+"""CPU time of the band-converged model evaluations of issue 11 (Track A, vertical + lateral, the
+default model: 2.5D FE rail mesh 1, 131 flexible sleepers; waves cached = the second call).
+
+* fit forward: one DirectionForward.predict per direction on the Track A sample-bag sets (the fit's
+  refinement model, FitOptions().band_tolerance_db), against 32 equal ln-f steps per band;
+* band-converged: TrackModel.decay_rate() with its default adaptive band grid (0.1 dB), and with 32
+  equal steps per band, against 64 equal steps.
+
+    .venv/bin/python bench/bench_band_eval.py [--rail fe|beam] [--repeats 3]
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from track_dyn_ros.cli.commands.fit import read_measurement_sets  # noqa: E402
+from track_dyn_ros.inverse.data import prepare_all  # noqa: E402
+from track_dyn_ros.inverse.fit import FitOptions  # noqa: E402
+from track_dyn_ros.inverse.forward import DirectionForward, model_decay_level_db  # noqa: E402
+from track_dyn_ros.model.band_grid import band_grid  # noqa: E402
+from track_dyn_ros.model.measurement import Quantity, conversion_factor  # noqa: E402
+from track_dyn_ros.model.parameters import load_preset  # noqa: E402
+from track_dyn_ros.model.spec import ModelSpec  # noqa: E402
+from track_dyn_ros.model.track import TrackModel  # noqa: E402
+
+
+def cpu(fn, repeats):
+    fn()                                     # waves solved and cached
+    times = []
+    for _ in range(repeats):
+        t0 = time.process_time()
+        out = fn()
+        times.append(time.process_time() - t0)
+    return out, float(np.median(times))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--rail", default="fe")
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args()
+    params = load_preset("track_a")
+    spec = ModelSpec(rail=args.rail, sleeper="flexible" if args.rail == "fe" else "mass")
+    tol = FitOptions().band_tolerance_db
+    total_fwd = total_band = total_32 = 0.0
+    for d in ("vertical", "lateral"):
+        sets = prepare_all(read_measurement_sets(ROOT / "bags" / f"track_a_{d}"))
+        fwd = DirectionForward(params, d, spec, sets, band_tolerance_db=tol)
+        pred, t_fwd = cpu(lambda: fwd.predict(params), args.repeats)
+        s0 = sets[0]
+        members, exc, resp = fwd._groups[0]
+        model = spec.build(fwd.template, params, None)
+        g = band_grid(s0.band_lower_hz, s0.band_upper_hz, 32)
+        xe = fwd.centre_x + s0.excitation_offset_m
+        rows = [int(np.argmin(np.abs(resp - (xe + o)))) for o in s0.response_offsets_m]
+        a = model.receptance(g, excitation_x=exc, response_x=resp, excitation_point=s0.rail_point,
+                             response_point=s0.rail_point)[:, rows, int(np.argmin(np.abs(exc - xe)))].T
+        ref = model_decay_level_db(s0, a * conversion_factor(g, Quantity.RECEPTANCE, s0.quantity), g)
+        err_fwd = np.abs(pred[0].decay_level_db - ref).max()
+        lines_only = DirectionForward(params, d, spec, [s0]).predict(params)[0].decay_level_db
+        tm = TrackModel.from_parameters(params, d, spec)
+        ref64 = tm.decay_rate(band_intervals=64).decay_level_db()
+        r_ad, t_ad = cpu(lambda: tm.decay_rate(), args.repeats)
+        r_32, t_32 = cpu(lambda: tm.decay_rate(band_intervals=32), args.repeats)
+        total_fwd += t_fwd
+        total_band += t_ad
+        total_32 += t_32
+        print(f"{d}: fit forward ({len(sets)} sets, {fwd.frequencies()[0].size} frequencies, tol {tol}) "
+              f"cpu {t_fwd:.2f} s, max err vs 32 steps {err_fwd:.3f} dB (fit lines only: "
+              f"{np.abs(lines_only - ref).max():.3f} dB)", flush=True)
+        print(f"   decay_rate() adaptive 0.1 dB: cpu {t_ad:.2f} s, max err vs 64 steps "
+              f"{np.abs(r_ad.decay_level_db() - ref64).max():.3f} dB; 32 steps: cpu {t_32:.2f} s, "
+              f"{np.abs(r_32.decay_level_db() - ref64).max():.3f} dB", flush=True)
+    print(f"TOTAL vertical + lateral: fit forward {total_fwd:.2f} s CPU; band-converged adaptive "
+          f"{total_band:.2f} s, 32 steps {total_32:.2f} s CPU")
+
+
+if __name__ == "__main__":
+    main()
