@@ -5,7 +5,7 @@ default model: 2.5D FE rail mesh 1, 131 flexible sleepers; waves cached = the se
 * fit forward: one DirectionForward.predict per direction on the Track A sample-bag sets (the fit's
   refinement model, FitOptions().band_tolerance_db), against 32 equal ln-f steps per band;
 * band-converged: TrackModel.decay_rate() with its default adaptive band grid (0.1 dB), and with 32
-  equal steps per band, against 64 equal steps.
+  equal steps per band (within 0.02 dB of 256 steps, docs/measurement.md).
 
     .venv/bin/python bench/bench_band_eval.py [--rail fe|beam] [--repeats 3]
 """
@@ -67,18 +67,18 @@ def main():
         err_fwd = np.abs(pred[0].decay_level_db - ref).max()
         lines_only = DirectionForward(params, d, spec, [s0]).predict(params)[0].decay_level_db
         tm = TrackModel.from_parameters(params, d, spec)
-        ref64 = tm.decay_rate(band_intervals=64).decay_level_db()
         r_ad, t_ad = cpu(lambda: tm.decay_rate(), args.repeats)
         r_32, t_32 = cpu(lambda: tm.decay_rate(band_intervals=32), args.repeats)
+        ref32 = r_32.decay_level_db()
         total_fwd += t_fwd
         total_band += t_ad
         total_32 += t_32
         print(f"{d}: fit forward ({len(sets)} sets, {fwd.frequencies()[0].size} frequencies, tol {tol}) "
               f"cpu {t_fwd:.2f} s, max err vs 32 steps {err_fwd:.3f} dB (fit lines only: "
               f"{np.abs(lines_only - ref).max():.3f} dB)", flush=True)
-        print(f"   decay_rate() adaptive 0.1 dB: cpu {t_ad:.2f} s, max err vs 64 steps "
-              f"{np.abs(r_ad.decay_level_db() - ref64).max():.3f} dB; 32 steps: cpu {t_32:.2f} s, "
-              f"{np.abs(r_32.decay_level_db() - ref64).max():.3f} dB", flush=True)
+        print(f"   decay_rate() adaptive 0.1 dB: cpu {t_ad:.2f} s, max difference from 32 steps "
+              f"{np.abs(r_ad.decay_level_db() - ref32).max():.3f} dB; 32 steps (<= 0.02 dB of 256): cpu {t_32:.2f} s",
+              flush=True)
     print(f"TOTAL vertical + lateral: fit forward {total_fwd:.2f} s CPU; band-converged adaptive "
           f"{total_band:.2f} s, 32 steps {total_32:.2f} s CPU")
 

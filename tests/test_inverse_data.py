@@ -84,7 +84,12 @@ def test_decay_rate_covariance_matches_simulation():
     n = 5
     base = measurement_set_from_receptance(exact, f, distances, site_id="s", track_id="t", direction="vertical",
                                            sleeper_spacing_m=0.6, excitation_offset_m=0.3, quantity="receptance")
-    reference = prepare_measurement_set(base, min_coherence=0.0)
+    # Issue 11: the default now sums every position; far positions here are pure noise (acceleration
+    # noise, 6 -> 1 dB/m over 40 m), where the first-order covariance underestimates the simulated
+    # variance (ratio up to 1.6 at 50-100 Hz). The first-order formula is checked where it holds: with
+    # the paper's -15 dB exclusion, as before (for this monotone decay the same positions as the old
+    # truncation).
+    reference = prepare_measurement_set(base, min_coherence=0.0, level_floor_db=-15.0)
     idx = np.searchsorted(f, reference.frequency_hz)
     samples, eps = [], []
     for seed in range(400):
@@ -153,7 +158,9 @@ def test_position_scatter_is_zero_for_a_smooth_decay_and_found_in_scattered_data
                                                excitation_offset_m=0.3, quantity="receptance")
         return prepare_measurement_set(mset)
 
-    assert prepared(exact).position_scatter_db < 1e-3       # (decay varies a little within a band)
+    # (decay varies a little within a band; issue 11: every position now counts, down to -300 dB,
+    # where the band level of a decay varying within the band bends slightly: 1.1e-3 dB, was < 1e-3)
+    assert prepared(exact).position_scatter_db < 2e-3
     smooth = decay_rate(f, exact, distances, direction="vertical", source="model")
     estimates, deviations = [], []
     for values in scattered:
