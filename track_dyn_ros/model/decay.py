@@ -46,6 +46,7 @@ from typing import Sequence
 import numpy as np
 
 from track_dyn_ros.model.measurement import Direction, MeasurementSet, parse_direction, parse_quantity
+from track_dyn_ros.model.reprs import short_repr
 
 __all__ = [
     "EN15461_POSITIONS_IN_SPANS",
@@ -126,6 +127,11 @@ class DecayRate:
     positions_kept: np.ndarray | None = None
     quantity: str | None = None
     band_base: int = 10
+
+    def __repr__(self) -> str:
+        c = np.asarray(self.band_centres_hz, float)
+        bands = f"{c.size} bands {c[0]:g}-{c[-1]:g} Hz" if c.size else "no bands"
+        return short_repr(self, self.direction.value, self.source, bands)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "direction", parse_direction(self.direction))

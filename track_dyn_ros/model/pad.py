@@ -6,6 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from track_dyn_ros.model.direction import Direction
+from track_dyn_ros.model.reprs import scalar_fields_repr
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -31,6 +32,9 @@ class RailPad:
     stiffness_table: tuple[tuple[float, ...], tuple[float, ...]] | None = None
     damping_vertical: float = 0.0
     damping_lateral: float = 0.0
+
+    def __repr__(self) -> str:
+        return scalar_fields_repr(self)
 
     def __post_init__(self) -> None:
         for name in ("damping_vertical", "damping_lateral"):
