@@ -127,7 +127,7 @@ def test_runtime_parameters_rejected_with_reason_or_applied_live(tmp_path, monke
         got = _call(peer, get_client, GetParameters.Request(
             names=["queue_depth", "level_floor_db", "estimator", "fit_options"])).values
         assert (got[0].integer_value, got[1].double_value, got[2].string_value, got[3].string_value) == \
-            (100, -15.0, "none", "{}")
+            (100, 0.0, "none", "{}")
         # A valid change applies to the next set.
         mset, msg = _measurement(BASE_STAMP + 30_000, acceleration_noise=3e-3, rng=8)
         peer.publish(msg)

@@ -176,6 +176,8 @@ class TrackConditionMonitor(Node):
         fields = {name: values[name] for name in _SETTINGS if name in values}
         if "fit_options" in fields:
             fields["fit_options"] = node_params.fit_options_from(fields["fit_options"])
+        if "level_floor_db" in fields:          # the parameter's 0 is "every position summed"
+            fields["level_floor_db"] = float(fields["level_floor_db"]) or None
         try:
             return replace(base, **fields)
         except ValueError as error:

@@ -76,8 +76,8 @@ def _preset(name: str) -> str | None:
     return None
 
 
-def _negative_finite(value: float) -> str | None:
-    return None if math.isfinite(value) and value < 0 else f"must be a finite number of dB < 0 (got {value!r})"
+def _zero_or_negative_finite(value: float) -> str | None:
+    return None if math.isfinite(value) and value <= 0 else f"must be 0 or a finite number of dB < 0 (got {value!r})"
 
 
 def _not_empty(value: str) -> str | None:
@@ -95,8 +95,9 @@ PARAMETERS: tuple[NodeParameter, ...] = (
                   validate=_not_empty),
     NodeParameter("fit_options", "{}", "options of the fit, a JSON object (see docs/inverse.md)",
                   validate=_json_object),
-    NodeParameter("level_floor_db", -15.0, "EN 15461 level floor for the decay rate, dB relative to the point "
-                  "FRF (< 0)", range=(-200.0, 0.0), validate=_negative_finite),
+    NodeParameter("level_floor_db", 0.0, "decay rate: 0 sums every position (EN 15461, the default); a negative "
+                  "number of dB excludes the positions that far below the point FRF (the paper's analysis: -15)",
+                  range=(-200.0, 0.0), validate=_zero_or_negative_finite),
     NodeParameter("diagnose_threshold_db", 0.0, "run the discrepancy workflow when an estimate's rms residual "
                   "exceeds this, dB (0 = only on a diagnose_request)", range=(0.0, 100.0)),
     NodeParameter("queue_policy", "keep_all", "application queue: 'keep_all' (every set processed; when "

@@ -13,7 +13,10 @@ from typing import Sequence
 import numpy as np
 
 from track_dyn_ros.model.coupling import solve_coupled
-from track_dyn_ros.model.decay import DecayRate, EN15461_POSITIONS_IN_SPANS, decay_rate
+from track_dyn_ros.model.band_grid import DEFAULT_BAND_INTERVALS, DEFAULT_BAND_TOLERANCE_DB, adaptive_band_grid, band_grid
+from track_dyn_ros.model.decay import (DEFAULT_QUANTITY, EN15461_POSITIONS_IN_SPANS, DecayRate, band_energy_average,
+                                      decay_rate, default_bands, position_weights)
+from track_dyn_ros.model.measurement import conversion_factor
 from track_dyn_ros.model.pad import RailPad
 from track_dyn_ros.model.direction import Direction
 from track_dyn_ros.model.kinds import rail_kind, sleeper_kind
@@ -237,13 +240,56 @@ class TrackModel:
         alpha = self.receptance(frequencies_hz, excitation_x=xe, response_x=xe + positions)
         return positions, alpha.T
 
-    def decay_rate(self, frequencies_hz=None, *, level_floor_db: float | None = -15.0,
-                   bands=None) -> DecayRate:
-        """EN 15461 decay rate of the model (the same function as for measurements)."""
+    def decay_rate(self, frequencies_hz=None, *, level_floor_db: float | None = None,
+                   bands=None, quantity: str = DEFAULT_QUANTITY, band_base: int = 10,
+                   band_intervals: int | None = None,
+                   band_tolerance_db: float | None = DEFAULT_BAND_TOLERANCE_DB) -> DecayRate:
+        """EN 15461 decay rate of the model (the same function as for measurements): every position
+        summed unless ``level_floor_db`` is given, band energies of ``quantity``. The band energies
+        come from the model evaluated on its own band-aware grid, so they do not depend on
+        ``frequencies_hz``, which then only sets the range of bands: by default refined adaptively
+        to ``band_tolerance_db`` (:func:`band_grid.adaptive_band_grid`; 0.1 dB gives <= 0.05 dB
+        against 256 lines per band, docs/measurement.md), or ``band_intervals`` equal ln-f steps per
+        band (32 for 0.05 dB) if that is given. Both None: the lines of ``frequencies_hz``."""
         freqs = default_frequencies() if frequencies_hz is None else np.asarray(frequencies_hz, float)
+        if band_intervals is not None or band_tolerance_db is not None:
+            centres, lower, upper = bands if bands is not None else default_bands(freqs, band_base)
+            bands = (centres, lower, upper)
+        if band_intervals is None and band_tolerance_db is not None:
+            weights = position_weights(np.asarray(EN15461_POSITIONS_IN_SPANS) * self.sleeper_spacing,
+                                       len(EN15461_POSITIONS_IN_SPANS) - 1)
+            found: dict[float, np.ndarray] = {}
+
+            def integrands(f):
+                _, a = self.en15461_responses(f)
+                a = a * conversion_factor(f, "receptance", quantity)
+                found.update(zip(f.tolist(), a.T))
+                power = np.abs(a) ** 2
+                return np.vstack([power[0], weights @ power])
+
+            freqs, _ = adaptive_band_grid(integrands, lower, upper, tolerance_db=band_tolerance_db)
+            positions = np.asarray(EN15461_POSITIONS_IN_SPANS) * self.sleeper_spacing
+            return decay_rate(freqs, np.array([found[v] for v in freqs.tolist()]).T, positions,
+                              direction=self.direction, source="model", bands=bands,
+                              level_floor_db=level_floor_db, quantity=quantity, band_base=band_base)
+        if band_intervals is not None:
+            freqs = band_grid(lower, upper, band_intervals)
         positions, alpha = self.en15461_responses(freqs)
-        return decay_rate(freqs, alpha, positions, direction=self.direction, source="model",
-                          bands=bands, level_floor_db=level_floor_db)
+        return decay_rate(freqs, alpha * conversion_factor(freqs, "receptance", quantity), positions,
+                          direction=self.direction, source="model", bands=bands,
+                          level_floor_db=level_floor_db, quantity=quantity, band_base=band_base)
+
+    def band_point_mobility(self, bands=None, *, at: str = "mid_span", frequencies_hz=None,
+                            band_base: int = 10, band_intervals: int = DEFAULT_BAND_INTERVALS) -> np.ndarray:
+        """Band averages of |Y|^2 of the point mobility (nb,) (m s^-1 N^-1)^2 on the band-aware grid
+        (``bands`` default: the bands 50 Hz - 5 kHz that ``frequencies_hz`` covers, default grid)."""
+        if bands is None:
+            f = default_frequencies() if frequencies_hz is None else np.asarray(frequencies_hz, float)
+            bands = default_bands(f, band_base)
+        _, lower, upper = bands
+        freqs = band_grid(lower, upper, band_intervals)
+        y = self.point_mobility(freqs, at)
+        return band_energy_average(freqs, np.abs(y)[None] ** 2, lower, upper)[0]
 
 
 @dataclass(frozen=True)
@@ -262,10 +308,14 @@ class TrackResponse:
         return short_repr(self, self.direction, frequency_span(self.frequencies_hz),
                           f"{len(self.positions_m)} positions")
 
-    def decay_rate(self, *, level_floor_db: float | None = -15.0, bands=None) -> DecayRate:
-        return decay_rate(self.frequencies_hz, self.transfer_receptance, self.positions_m,
-                          direction=self.direction, source="model", bands=bands,
-                          level_floor_db=level_floor_db)
+    def decay_rate(self, *, level_floor_db: float | None = None, bands=None,
+                   quantity: str = DEFAULT_QUANTITY, band_base: int = 10) -> DecayRate:
+        """EN 15461 decay rate: every position summed unless ``level_floor_db`` is given, band
+        energies of ``quantity`` (default mobility)."""
+        f = self.frequencies_hz
+        return decay_rate(f, self.transfer_receptance * conversion_factor(f, "receptance", quantity),
+                          self.positions_m, direction=self.direction, source="model", bands=bands,
+                          level_floor_db=level_floor_db, quantity=quantity, band_base=band_base)
 
 
 # ---------------------------------------------------------------------- building blocks
