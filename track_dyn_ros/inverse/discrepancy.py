@@ -74,18 +74,92 @@ class CandidateFit:
         dof = max(self.n_residuals - self.n_parameters, 1)
         return self.chi2 <= dof + sigmas * math.sqrt(2 * dof)
 
+    @property
+    def noise_ratio(self) -> float:
+        """sqrt(chi^2 / dof): how many times the measurement noise the residuals are (1: noise)."""
+        return math.sqrt(self.chi2 / max(self.n_residuals - self.n_parameters, 1))
+
+    def groups(self) -> dict[tuple[str, str], np.ndarray]:
+        """Indices of the residuals per (direction, quantity)."""
+        out: dict[tuple[str, str], list[int]] = {}
+        for i, lab in enumerate(self.labels):
+            out.setdefault((lab.direction, lab.quantity), []).append(i)
+        return {k: np.array(v) for k, v in out.items()}
+
+    def model_form_floor_db(self) -> np.ndarray:
+        """Per residual, the model-form error floor tau_g of its (direction, quantity) group: the
+        extra standard deviation that makes the group's chi^2 equal its share of the degrees of
+        freedom, sum r^2 / (sigma^2 + tau^2) = n_g (1 - k / n) (0 where the noise explains the
+        residuals). Estimated on a fit, it is everything the model family does not reproduce."""
+        tau = np.zeros(self.n_residuals)
+        share = 1.0 - self.n_parameters / max(self.n_residuals, 1)
+        for idx in self.groups().values():
+            r2, s2 = self.residual_db[idx] ** 2, self.noise_db[idx] ** 2
+            target = max(share * idx.size, 1.0)
+            if np.sum(r2 / s2) <= target:
+                continue
+            lo, hi = 0.0, float(np.sqrt(np.max(r2)) + 1.0)
+            for _ in range(60):                     # bisection on tau: the sum falls monotonically
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if np.sum(r2 / (s2 + mid ** 2)) > target else (lo, mid)
+            tau[idx] = hi
+        return tau
+
+    def chi2_with_floor(self, floor_db: np.ndarray) -> float:
+        """chi^2 with the noise widened by a model-form floor (per residual, dB)."""
+        return float(np.sum(self.residual_db ** 2 / (self.noise_db ** 2 + floor_db ** 2)))
+
+    def excess_explained(self, other: "CandidateFit") -> float:
+        """The fraction of this fit's mean-square residual beyond the measurement noise that
+        ``other`` removes: (ms_this - ms_other) / (ms_this - ms_noise)."""
+        ms_noise = float(np.mean(self.noise_db ** 2))
+        excess = self.misfit_db ** 2 - ms_noise
+        if excess <= 0:
+            return 0.0
+        return (self.misfit_db ** 2 - other.misfit_db ** 2) / excess
+
+    def unexplained(self, sigmas: float = 3.0) -> str:
+        """Where the residuals exceed ``sigmas`` times the noise: 'vertical decay 630-1000 Hz;
+        lateral mobility 1.2-1.9 kHz', contiguous runs joined ('' if nowhere)."""
+        bad = np.abs(self.residual_db) > sigmas * self.noise_db
+        parts = []
+        for (direction, quantity), idx in self.groups().items():
+            f = np.array([self.labels[i].frequency_hz for i in idx])
+            order = np.argsort(f)
+            hits = bad[idx][order]
+            runs, start = [], None
+            for j, hit in enumerate(list(hits) + [False]):
+                if hit and start is None:
+                    start = j
+                elif not hit and start is not None:
+                    runs.append((f[order][start], f[order][j - 1]))
+                    start = None
+            if runs:
+                text = ", ".join(_hz(a) if a == b else f"{_hz(a)}-{_hz(b)}" for a, b in runs)
+                parts.append(f"{direction} {quantity} {text}")
+        return "; ".join(parts)
+
+
+def _hz(f: float) -> str:
+    return f"{f / 1000:.3g} kHz" if f >= 1000 else f"{f:.3g} Hz"
+
 
 Fitter = Callable[..., CandidateFit]
 
 
 @dataclass(frozen=True)
 class CandidateScore:
+    """One candidate effect: its misfit (overall and in its band, before and after), the BIC
+    change judged with the noise widened by the current model's model-form floor, and the
+    fraction of the current excess misfit (beyond the measurement noise) it removes."""
+
     effect: str
     misfit_db: float
     band_misfit_before_db: float
     band_misfit_after_db: float
     delta_bic: float
     values: dict[str, float]
+    excess_explained: float = float("nan")
 
 
 @dataclass
@@ -131,6 +205,8 @@ class DiscrepancyReport:
                             "reason": it.reason, "misfit_before_db": it.before.misfit_db}
                            for it in self.iterations],
             "elapsed_s": self.elapsed_s,
+            "consistent_with_noise": self.consistent, "conclusion": self.conclusion,
+            "unexplained": self.final.unexplained(),
         }
 
     def to_json(self) -> str:
@@ -144,7 +220,7 @@ class DiscrepancyReport:
             for c in sorted(it.candidates, key=lambda c: c.delta_bic):
                 lines.append(f"  {c.effect:28s} misfit {c.misfit_db:6.2f} dB  in its band "
                              f"{c.band_misfit_before_db:5.2f} -> {c.band_misfit_after_db:5.2f} dB  "
-                             f"dBIC {c.delta_bic:9.1f}")
+                             f"dBIC {c.delta_bic:9.1f}  excess removed {100 * c.excess_explained:4.0f} %")
             lines.append(f"  -> {it.chosen or 'none'}: {it.reason}")
         lines.append(f"final: {self.final.config.describe()}, misfit {self.misfit_after_db:.2f} dB")
         if self.effects_named:
@@ -152,8 +228,24 @@ class DiscrepancyReport:
             for name in self.effects_named:
                 lines.append(f"  {name}: {EFFECTS[name].description}")
         else:
-            lines.append("no missing effect named: the baseline explains the data")
+            lines.append("no missing effect named")
+        lines.append(self.conclusion)
         return "\n".join(lines)
+
+    @property
+    def consistent(self) -> bool:
+        """Whether the final model's residuals are consistent with the measurement noise."""
+        return self.final.consistent_with_noise()
+
+    @property
+    def conclusion(self) -> str:
+        """The last line of the report: is the final model consistent with the noise, and if not,
+        where the catalogue leaves the discrepancy unexplained."""
+        if self.consistent:
+            return "final model consistent with the measurement noise"
+        where = self.final.unexplained() or "no single band or line beyond 3 sigma (a broad misfit)"
+        return (f"final model NOT consistent with the measurement noise (residuals "
+                f"{self.final.noise_ratio:.1f}x the noise); unexplained discrepancy at {where}")
 
 
 def _converged(fitter: Fitter, fit: CandidateFit) -> CandidateFit:
@@ -171,14 +263,49 @@ def _converged(fitter: Fitter, fit: CandidateFit) -> CandidateFit:
     return best
 
 
+def _score(current: CandidateFit, trial: CandidateFit, effect_name: str, floor_db: np.ndarray) -> CandidateScore:
+    """The candidate judged against the current model with the noise widened by the current
+    model's model-form floor: the BIC change on that scale, and the excess misfit it removes."""
+    effect = EFFECTS[effect_name]
+    log_n = math.log(max(current.n_residuals, 2))
+    delta = (trial.chi2_with_floor(floor_db) + trial.n_parameters * log_n
+             - current.chi2_with_floor(floor_db) - current.n_parameters * log_n)
+    return CandidateScore(
+        effect=effect_name, misfit_db=trial.misfit_db,
+        band_misfit_before_db=current.band_misfit_db(effect.band_hz, effect.directions),
+        band_misfit_after_db=trial.band_misfit_db(effect.band_hz, effect.directions),
+        delta_bic=delta, values=trial.values, excess_explained=current.excess_explained(trial))
+
+
+def _acceptable(score: CandidateScore, current: CandidateFit, threshold: float, min_excess: float) -> str | None:
+    """None if the candidate is accepted, else why not."""
+    if score.misfit_db >= current.misfit_db:
+        return f"misfit rises ({current.misfit_db:.2f} -> {score.misfit_db:.2f} dB)"
+    if not score.delta_bic < -threshold:
+        return f"dBIC {score.delta_bic:+.1f} with the model-form floor (needs < {-threshold:g})"
+    if score.excess_explained < min_excess:
+        return (f"removes only {100 * score.excess_explained:.0f} % of the misfit beyond the noise "
+                f"(needs {100 * min_excess:.0f} %)")
+    return None
+
+
 def diagnose(fitter: Fitter, *, directions: Sequence[str], baseline: ModelSpec = BASELINE,
              catalogue: Sequence[str] | None = None, max_iterations: int = 3,
-             threshold: float = 10.0, screening_evaluations: int = 30,
+             threshold: float = 10.0, min_excess_explained: float = 0.2, screening_evaluations: int = 30,
              progress: Callable[[str], None] | None = None) -> DiscrepancyReport:
     """Run the workflow with ``fitter(config, start_values, max_evaluations=None) -> CandidateFit``
     on data measured in ``directions``. ``catalogue`` limits the effects tried (default: all
     registered). Candidates are first screened with short fits (``screening_evaluations`` model
-    evaluations each); the best one is then fitted to convergence before it is judged."""
+    evaluations each); the best one is then fitted to convergence before it is judged.
+
+    Model selection that model-form error cannot fool: the current model's residuals give a
+    model-form floor per (direction, quantity) (:meth:`CandidateFit.model_form_floor_db`: what the
+    model family does not reproduce, beyond the measurement noise); candidates are compared on
+    the noise widened by it, so an extra parameter that absorbs a little model-form error earns no
+    "very strong evidence". An effect is accepted only if (1) its unweighted misfit is lower,
+    (2) it lowers that BIC by more than ``threshold`` and (3) it removes at least
+    ``min_excess_explained`` of the current mean-square misfit beyond the measurement noise (a
+    named effect must account for a material part of the disagreement)."""
     t0 = time.perf_counter()
     say = progress or (lambda message: None)
     names = list(EFFECTS) if catalogue is None else list(catalogue)
@@ -196,6 +323,7 @@ def diagnose(fitter: Fitter, *, directions: Sequence[str], baseline: ModelSpec =
         if not tried:
             report.iterations.append(DiscrepancyIteration(current, [], None, "no untried effect left"))
             break
+        floor = current.model_form_floor_db()
         scores, fits = [], {}
         for n in tried:
             say(f"screening {n}")
@@ -208,37 +336,30 @@ def diagnose(fitter: Fitter, *, directions: Sequence[str], baseline: ModelSpec =
                                max_evaluations=screening_evaluations)
                 trial = retry if retry.bic < trial.bic else trial
             fits[n] = trial
-            effect = EFFECTS[n]
-            scores.append(CandidateScore(
-                effect=n, misfit_db=trial.misfit_db,
-                band_misfit_before_db=current.band_misfit_db(effect.band_hz, effect.directions),
-                band_misfit_after_db=trial.band_misfit_db(effect.band_hz, effect.directions),
-                delta_bic=trial.bic - current.bic, values=trial.values))
+            scores.append(_score(current, trial, n, floor))
         best = min(scores, key=lambda c: c.delta_bic)
-        if best.delta_bic < -threshold:
+        if _acceptable(best, current, threshold, min_excess_explained) is None:
             say(f"fitting {best.effect} to convergence")
             full = fitter(current.config.with_effect(best.effect), fits[best.effect].values)
             if full.bic < fits[best.effect].bic:
                 fits[best.effect] = full
-                i = scores.index(best)
-                best = CandidateScore(effect=best.effect, misfit_db=full.misfit_db,
-                                      band_misfit_before_db=best.band_misfit_before_db,
-                                      band_misfit_after_db=full.band_misfit_db(
-                                          EFFECTS[best.effect].band_hz, EFFECTS[best.effect].directions),
-                                      delta_bic=full.bic - current.bic, values=full.values)
-                scores[i] = best
-        if best.delta_bic < -threshold:
+                best = scores[scores.index(best)] = _score(current, full, best.effect, floor)
+        refusal = _acceptable(best, current, threshold, min_excess_explained)
+        if refusal is None:
             say(f"refitting with {best.effect} from its estimate and from the default start")
             accepted = _converged(fitter, fits[best.effect])
-            reason = (f"lowers the BIC by {-best.delta_bic:.1f} (misfit {current.misfit_db:.2f} -> "
-                      f"{accepted.misfit_db:.2f} dB)")
+            reason = (f"lowers the BIC by {-best.delta_bic:.1f} with the model-form floor and removes "
+                      f"{100 * best.excess_explained:.0f} % of the misfit beyond the noise (misfit "
+                      f"{current.misfit_db:.2f} -> {accepted.misfit_db:.2f} dB)")
             report.iterations.append(DiscrepancyIteration(current, scores, best.effect, reason))
             current = accepted
             report.final = current
         else:
             report.iterations.append(DiscrepancyIteration(
-                current, scores, None, f"no effect lowers the BIC by more than {threshold:g} "
-                                       f"(best {best.effect}: {best.delta_bic:+.1f})"))
+                current, scores, None, f"no effect accepted (best {best.effect}: {refusal})"))
             break
+    else:
+        report.iterations.append(DiscrepancyIteration(
+            current, [], None, f"stopped after max_iterations = {max_iterations}"))
     report.elapsed_s = time.perf_counter() - t0
     return report

@@ -757,7 +757,29 @@ def _set_residuals(problem: FitProblem, run: "_Run", final: Objective, predictio
     return tuple(residual_sets), summary, summary_by_direction
 
 
-def _status(problem: FitProblem, params, converged: bool, options: FitOptions, cost: float) -> str:
+def model_form_statement(final: Objective, current: np.ndarray, sigmas: float = 3.0) -> str:
+    """How the residuals compare with the measurement noise alone (coherence, averages, position
+    scatter): 'residuals consistent with the measurement noise', or 'residuals 4.2x the
+    measurement noise: intervals include a model-form term (vertical/decay 1.3 dB, ...)' when the
+    noise-only chi^2 exceeds its expectation by more than ``sigmas`` standard deviations. The
+    model-form term is the extra error per quantity estimated with the fit (FitWeights), which
+    the intervals already carry."""
+    raw = final.raw(current)
+    var = final.random_variance
+    known = var > 0
+    if not np.any(known):
+        return "measurement noise unknown (no coherence): intervals rest on the residuals alone"
+    chi2 = float(np.sum(raw[known] ** 2 / var[known]))
+    dof = max(int(np.sum(known)) - final.space.size, 1)
+    if chi2 <= dof + sigmas * math.sqrt(2 * dof):
+        return "residuals consistent with the measurement noise"
+    terms = ", ".join(f"{k} {v:.2g} dB" for k, v in final.extra_dict().items())
+    return (f"residuals {math.sqrt(chi2 / dof):.1f}x the measurement noise: intervals include a "
+            f"model-form term ({terms})")
+
+
+def _status(problem: FitProblem, params, converged: bool, options: FitOptions, cost: float,
+            noise: str) -> str:
     names = problem.names
     not_ident = [n for n in names if not params[n].identifiable]
     if not problem.space.size:
@@ -767,9 +789,10 @@ def _status(problem: FitProblem, params, converged: bool, options: FitOptions, c
                   f"(best cost {cost:.4g})")
     else:
         status = "converged"
+    status += f"; {noise}"
     if not_ident:
         status += "; not identifiable from these data: " + "; ".join(f"{n} ({params[n].reason})" for n in not_ident)
-    elif problem.space.size:
+    elif problem.space.size and noise.startswith("residuals consistent"):
         status += "; all free parameters identifiable"
     return status
 
@@ -783,7 +806,7 @@ def assemble_estimate(problem: FitProblem, model: ModelSpec, options: FitOptions
     params = _parameter_estimates(problem, track, current, unc, boot)
     residual_sets, summary, summary_by_direction = _set_residuals(problem, run, final, predictions)
     cost = final.cost(current)
-    status = _status(problem, params, converged, options, cost)
+    status = _status(problem, params, converged, options, cost, model_form_statement(final, current))
     rho = {} if unc is None else {k: float(v) for k, v in zip(final.keys, unc.rho)}
     fw0 = next(iter(run.forwards_full.values()))
     estimate = TrackEstimate(

@@ -1,0 +1,110 @@
+"""Model selection that model-form error cannot fool (issue 12, item 3): candidates are judged on
+the noise widened by the current model's model-form floor, must lower the unweighted misfit and
+must remove a material part of the misfit beyond the noise; the report ends by saying whether the
+final model is consistent with the noise and where the discrepancy is left unexplained."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from track_dyn_ros.inverse.discrepancy import CandidateFit, diagnose
+from track_dyn_ros.inverse.effects import EFFECTS, Effect, ExtraParameter, register_effect
+from track_dyn_ros.inverse.labels import ResidualLabel
+
+N = 120
+FREQS = np.geomspace(50, 5000, N)
+LABELS = tuple(ResidualLabel("vertical", "decay" if i % 3 == 0 else "mobility", float(f))
+               for i, f in enumerate(FREQS))
+NOISE = np.full(N, 0.2)
+# a smooth, systematic model-form error of about 2 dB: what a beam/mass model leaves on data
+# from a track whose physics it does not contain exactly
+MODEL_FORM = 2.0 * np.sin(np.log(FREQS) * 3.0)
+
+
+def _fit(config, residual, k=4):
+    return CandidateFit(config=config, values={}, residual_db=np.asarray(residual, float), noise_db=NOISE,
+                        labels=LABELS, n_parameters=k + len(config.extra_parameters()))
+
+
+@pytest.fixture
+def two_effects():
+    made = []
+    for name in ("test_small_absorber", "test_real_cause"):
+        made.append(register_effect(Effect(name=name, description="test effect " * 4, directions=("vertical",),
+                                           band_hz=(40.0, 5000.0),
+                                           parameters=(ExtraParameter(f"{name}_x", 0.5, 0.0, 1.0),))))
+    yield
+    for e in made:
+        del EFFECTS[e.name]
+
+
+def test_the_model_form_floor_makes_chi2_match_the_degrees_of_freedom():
+    from track_dyn_ros.model.spec import ModelSpec
+    fit = _fit(ModelSpec.baseline(), MODEL_FORM)
+    floor = fit.model_form_floor_db()
+    dof_share = (N - fit.n_parameters) / N
+    for idx in fit.groups().values():
+        assert fit.residual_db[idx] @ (fit.residual_db[idx] / (NOISE[idx] ** 2 + floor[idx] ** 2)) == \
+            pytest.approx(dof_share * idx.size, rel=1e-6)
+    assert 1.2 < floor.mean() < 2.0          # about the model-form error's RMS (1.4 dB)
+    assert np.all(_fit(ModelSpec.baseline(), 0.5 * NOISE).model_form_floor_db() == 0.0)
+
+
+def test_an_effect_absorbing_a_little_model_form_error_is_not_named(two_effects):
+    # the old rule (noise-only BIC) would accept the absorber: chi2 falls by ~1000 for 1 parameter
+    def fitter(config, start, max_evaluations=None):
+        residual = MODEL_FORM.copy()
+        if "test_small_absorber" in config.effects:
+            residual *= 0.95
+        return _fit(config, residual)
+
+    report = diagnose(fitter, directions=["vertical"], catalogue=["test_small_absorber"])
+    assert _fit(report.baseline.config, MODEL_FORM).chi2 - \
+        _fit(report.baseline.config, 0.95 * MODEL_FORM).chi2 > 500
+    assert report.effects_named == ()
+    assert "model-form floor" in report.iterations[-1].reason or "removes only" in report.iterations[-1].reason
+    assert "NOT consistent with the measurement noise" in report.conclusion
+    assert "unexplained discrepancy at vertical" in report.to_text()
+    assert "explains the data" not in report.to_text()
+
+
+def test_the_real_cause_is_named_and_the_absorber_is_not(two_effects):
+    def fitter(config, start, max_evaluations=None):
+        residual = MODEL_FORM.copy()
+        if "test_real_cause" in config.effects:
+            residual = 0.15 * MODEL_FORM + np.random.default_rng(0).normal(0, 0.2, N)
+        elif "test_small_absorber" in config.effects:
+            residual *= 0.95
+        return _fit(config, residual)
+
+    report = diagnose(fitter, directions=["vertical"], catalogue=["test_small_absorber", "test_real_cause"])
+    assert report.effects_named == ("test_real_cause",)
+    assert report.misfit_after_db < 0.3 * report.misfit_before_db
+
+
+def test_an_effect_that_raises_the_unweighted_misfit_is_never_named(two_effects):
+    noisy = NOISE.copy()
+    noisy[: N // 2] = 0.05                       # precise lines where the candidate improves
+
+    def fitter(config, start, max_evaluations=None):
+        residual = MODEL_FORM.copy()
+        if "test_real_cause" in config.effects:
+            residual[: N // 2] *= 0.1             # chi2 falls a lot ...
+            residual[N // 2:] *= 2.0              # ... while the RMS misfit rises
+        return CandidateFit(config=config, values={}, residual_db=residual, noise_db=noisy, labels=LABELS,
+                            n_parameters=4 + len(config.extra_parameters()))
+
+    report = diagnose(fitter, directions=["vertical"], catalogue=["test_real_cause"])
+    assert report.iterations[0].candidates[0].misfit_db > report.misfit_before_db
+    assert report.effects_named == ()
+    assert "misfit rises" in report.iterations[-1].reason
+
+
+def test_a_consistent_baseline_says_so():
+    def fitter(config, start, max_evaluations=None):
+        return _fit(config, np.random.default_rng(1).normal(0, 0.2, N))
+
+    report = diagnose(fitter, directions=["vertical"])
+    assert report.effects_named == ()
+    assert report.conclusion == "final model consistent with the measurement noise"
+    assert report.to_dict()["consistent_with_noise"] is True
