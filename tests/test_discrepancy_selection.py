@@ -108,3 +108,20 @@ def test_a_consistent_baseline_says_so():
     assert report.effects_named == ()
     assert report.conclusion == "final model consistent with the measurement noise"
     assert report.to_dict()["consistent_with_noise"] is True
+
+
+def test_the_converged_refit_of_the_best_candidate_replaces_its_screening_score(two_effects):
+    calls = {"n": 0}
+
+    def fitter(config, start, max_evaluations=None):
+        if "test_real_cause" in config.effects:
+            calls["n"] += 1
+            # the screening fit (short budget) is worse than the converged one
+            scale = 0.3 if max_evaluations else 0.1
+            return _fit(config, scale * MODEL_FORM)
+        return _fit(config, MODEL_FORM)
+
+    report = diagnose(fitter, directions=["vertical"], catalogue=["test_real_cause"], max_iterations=1)
+    assert report.effects_named == ("test_real_cause",)
+    chosen = report.iterations[0].candidates[0]
+    assert chosen.misfit_db == pytest.approx(0.1 * report.misfit_before_db, rel=1e-6)

@@ -343,7 +343,8 @@ def diagnose(fitter: Fitter, *, directions: Sequence[str], baseline: ModelSpec =
             full = fitter(current.config.with_effect(best.effect), fits[best.effect].values)
             if full.bic < fits[best.effect].bic:
                 fits[best.effect] = full
-                best = scores[scores.index(best)] = _score(current, full, best.effect, floor)
+                i = scores.index(best)
+                best = scores[i] = _score(current, full, best.effect, floor)
         refusal = _acceptable(best, current, threshold, min_excess_explained)
         if refusal is None:
             say(f"refitting with {best.effect} from its estimate and from the default start")
