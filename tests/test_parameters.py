@@ -152,3 +152,18 @@ def test_user_parameter_file(tmp_path):
             if k != "sleeper")
         + "sleeper = \"monobloc\"\n", encoding="utf-8")
     assert load_parameters_file(path) == load_preset("track_a")
+
+
+def test_the_track_parameters_come_from_the_measurement_or_are_given_never_a_silent_default(tmp_path):
+    from track_dyn_ros.model.parameters import parameters_for_track
+    assert parameters_for_track(["Track B", "track_b"][:1])[0] == load_preset("track_b")
+    assert parameters_for_track(["up/left-rail"], "track_a")[0] == load_preset("track_a")
+    path = tmp_path / "mine.toml"
+    path.write_text("[track]\n" + "".join(f"{k} = {v!r}\n".replace("'", '"') for k, v in
+                                          load_preset("track_b").to_dict().items() if k != "sleeper")
+                    + 'sleeper = "monobloc"\n', encoding="utf-8")
+    assert parameters_for_track([str(path)])[0] == load_preset("track_b")
+    with pytest.raises(ParameterError, match="^track_preset: the measurement's track_id 'up/left-rail' names no"):
+        parameters_for_track(["up/left-rail"])
+    with pytest.raises(ParameterError, match="^track_preset: the measurement sets name 2 different tracks"):
+        parameters_for_track(["track_a", "track_b"])

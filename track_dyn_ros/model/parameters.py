@@ -14,7 +14,7 @@ import dataclasses
 import math
 import numbers
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -34,6 +34,7 @@ __all__ = [
     "load_sleeper_preset",
     "load_parameters_file",
     "available_presets",
+    "parameters_for_track",
 ]
 
 
@@ -468,3 +469,31 @@ def load_parameters_file(path: str | Path) -> TrackParameters:
     if "track" not in doc:
         raise ParameterError("track", f"missing [track] table in {path}")
     return TrackParameters.from_dict(doc["track"])
+
+
+def parameters_for_track(track_ids: Sequence[str], explicit: str | Path | None = None) -> tuple[TrackParameters, str]:
+    """The track parameters a measurement is fitted from, and where they came from.
+
+    ``explicit`` (a preset name or a TOML parameter file, e.g. the ``--track-preset`` option) wins.
+    Otherwise the sets' ``track_id`` must name them: a packaged preset ("track_a", "Track B", ...)
+    or a parameter file (``*.toml``, absolute or relative to the working directory), the same for
+    every set. There is no silent default: anything else raises ParameterError naming
+    ``track_preset`` and what to do."""
+    if explicit is not None and str(explicit).strip():
+        return _preset_or_file(str(explicit)), f"given: {explicit}"
+    ids = sorted({str(t).strip() for t in track_ids})
+    if len(ids) != 1:
+        raise ParameterError("track_preset", f"the measurement sets name {len(ids)} different tracks "
+                                             f"({', '.join(map(repr, ids)) or 'none'}); give the preset explicitly")
+    try:
+        return _preset_or_file(ids[0]), f"from the measurement's track_id {ids[0]!r}"
+    except (ValueError, OSError) as err:
+        raise ParameterError("track_preset", f"the measurement's track_id {ids[0]!r} names no parameter preset or "
+                                             f"file ({err}); give one explicitly (--track-preset NAME|FILE.toml, "
+                                             f"available: {', '.join(available_presets())})") from None
+
+
+def _preset_or_file(name: str) -> TrackParameters:
+    if name.lower().endswith(".toml") and Path(name).is_file():
+        return load_parameters_file(name)
+    return load_preset(name)
