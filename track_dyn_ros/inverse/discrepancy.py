@@ -296,7 +296,8 @@ def diagnose(fitter: Fitter, *, directions: Sequence[str], baseline: ModelSpec =
     """Run the workflow with ``fitter(config, start_values, max_evaluations=None) -> CandidateFit``
     on data measured in ``directions``. ``catalogue`` limits the effects tried (default: all
     registered). Candidates are first screened with short fits (``screening_evaluations`` model
-    evaluations each); the best one is then fitted to convergence before it is judged.
+    evaluations each); the best one (if it lowers the misfit at all) is then fitted to
+    convergence before it is judged.
 
     Model selection that model-form error cannot fool: the current model's residuals give a
     model-form floor per (direction, quantity) (:meth:`CandidateFit.model_form_floor_db`: what the
@@ -338,17 +339,20 @@ def diagnose(fitter: Fitter, *, directions: Sequence[str], baseline: ModelSpec =
             fits[n] = trial
             scores.append(_score(current, trial, n, floor))
         best = min(scores, key=lambda c: c.delta_bic)
-        if _acceptable(best, current, threshold, min_excess_explained) is None:
-            say(f"fitting {best.effect} to convergence")
+        if best.misfit_db < current.misfit_db:
+            # a short screening fit can stop short of the effect's basin (a baseline that
+            # compensated the missing effect leaves the start in another one): judge the fit
+            # converged from the screening estimate and from the default start
+            say(f"fitting {best.effect} to convergence, from its estimate and from the default start")
             full = fitter(current.config.with_effect(best.effect), fits[best.effect].values)
             if full.bic < fits[best.effect].bic:
                 fits[best.effect] = full
-                i = scores.index(best)
-                best = scores[i] = _score(current, full, best.effect, floor)
+            fits[best.effect] = _converged(fitter, fits[best.effect])
+            i = scores.index(best)
+            best = scores[i] = _score(current, fits[best.effect], best.effect, floor)
         refusal = _acceptable(best, current, threshold, min_excess_explained)
         if refusal is None:
-            say(f"refitting with {best.effect} from its estimate and from the default start")
-            accepted = _converged(fitter, fits[best.effect])
+            accepted = fits[best.effect]
             reason = (f"lowers the BIC by {-best.delta_bic:.1f} with the model-form floor and removes "
                       f"{100 * best.excess_explained:.0f} % of the misfit beyond the noise (misfit "
                       f"{current.misfit_db:.2f} -> {accepted.misfit_db:.2f} dB)")
