@@ -43,6 +43,8 @@ __all__ = [
     "synthesize_hammer_test",
     "position_variability",
     "POSITION_VARIABILITY_DB",
+    "hammer_noise_sigma",
+    "multiplicative_frf_noise",
 ]
 
 #: Level (dB, standard deviation per position) of the position-to-position variability that makes
@@ -86,6 +88,58 @@ def position_variability(frequency_hz: np.ndarray, n_positions: int, sigma_db: f
     power_db[0] = 0.0
     return 10.0 ** (power_db / 20.0)
 
+
+
+def hammer_noise_sigma(accelerance: np.ndarray, frequency_hz: np.ndarray, *, n_averages: int = 10,
+                       acceleration_noise: float = 2e-4, force_amplitude_n: float = 1.0,
+                       hammer_cutoff_hz: float = 3000.0, floor: float = 0.0) -> np.ndarray:
+    """Relative standard error sigma (..., nf) of an H1 FRF averaged over ``n_averages`` impacts,
+    for the hammer and accelerometer of :func:`simulate_hammer_test`: with the force level F(f) of
+    :func:`hammer_force_spectrum` and accelerometer noise n per line, one impact has a signal-to-noise
+    power ratio |A|^2 F^2 / n^2, and the averaged estimate has E|H1/H - 1|^2 = n^2 / (N |A|^2 F^2);
+    ``floor`` adds a level-independent relative error in quadrature. accelerance: (..., nf) complex,
+    m s^-2 N^-1; a zero accelerance gives sigma = inf."""
+    if not (isinstance(n_averages, (int, np.integer)) and n_averages >= 1):
+        raise ValueError(f"n_averages must be an integer >= 1 (got {n_averages!r})")
+    for name, value in (("acceleration_noise", acceleration_noise), ("floor", floor)):
+        if not (np.isfinite(value) and value >= 0):
+            raise ValueError(f"{name} must be finite and >= 0 (got {value!r})")
+    f = np.asarray(frequency_hz, dtype=float)
+    a = np.abs(np.asarray(accelerance, dtype=complex))
+    if a.shape[-1] != f.size:
+        raise ValueError(f"accelerance (..., {a.shape[-1]}) does not match {f.size} frequencies")
+    level = a * hammer_force_spectrum(f, force_amplitude_n=force_amplitude_n, cutoff_hz=hammer_cutoff_hz)
+    with np.errstate(divide="ignore"):
+        relative = np.where(level > 0, acceleration_noise / np.where(level > 0, level, 1.0), np.inf)
+    return np.sqrt(floor ** 2 + relative ** 2 / n_averages)
+
+
+def multiplicative_frf_noise(frf: np.ndarray, sigma: np.ndarray | float, *, n_averages: int = 10,
+                             rng: np.random.Generator | int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Measured FRF and coherence: H (1 + e) with e circular complex Gaussian, E|e|^2 = sigma^2 (real
+    and imaginary parts sigma/sqrt 2 each, so for small sigma the relative magnitude and the phase
+    errors are sigma/sqrt 2 each), and the ordinary coherence that an H1 estimate over N averages
+    with that error reports, gamma^2 = 1 / (1 + N sigma^2) (from var(H1)/|H|^2 = (1 - gamma^2) /
+    (N gamma^2), Bendat & Piersol ch. 9).
+
+    frf: (..., nf) complex, any quantity (the noise is relative). sigma: >= 0, broadcastable to frf
+    (e.g. :func:`hammer_noise_sigma`, or a constant). Returns (noisy frf, coherence), both frf's
+    shape; sigma = 0 returns the input and coherence 1."""
+    if not (isinstance(n_averages, (int, np.integer)) and n_averages >= 1):
+        raise ValueError(f"n_averages must be an integer >= 1 (got {n_averages!r})")
+    h = np.asarray(frf, dtype=complex)
+    s = np.asarray(sigma, dtype=float)
+    if np.any(np.isnan(s)) or np.any(s < 0):
+        raise ValueError("sigma must be >= 0 everywhere (no NaN)")
+    try:
+        s = np.broadcast_to(s, h.shape)
+    except ValueError as exc:
+        raise ValueError(f"sigma {s.shape} does not broadcast to the FRF's shape {h.shape}") from exc
+    rng = np.random.default_rng(rng)
+    e = (rng.standard_normal(h.shape) + 1j * rng.standard_normal(h.shape)) * (s / np.sqrt(2.0))
+    e = np.where(np.isfinite(s), e, 0.0)
+    coherence = 1.0 / (1.0 + n_averages * s ** 2)
+    return h * (1.0 + e), coherence
 
 
 def simulate_hammer_test(receptance: np.ndarray, frequency_hz: np.ndarray, *, n_averages: int = 5,
