@@ -177,8 +177,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             responses = model_responses(preset, direction)
         spacing = load_preset(preset).sleeper_spacing
         summary = write_sample_bag(
-            args.out_dir / name, responses, site_id=f"sample-{preset.replace('_', '-')}",
-            track_id="up/left-rail", direction=direction, sleeper_spacing_m=spacing, n_sets=args.sets,
+            args.out_dir / name, responses, site_id=f"sample-{preset.replace('_', '-')}/up/left-rail",
+            track_id=preset, direction=direction, sleeper_spacing_m=spacing, n_sets=args.sets,
             n_averages=args.averages, acceleration_noise=args.noise, seed=args.seed + i,
             variability_db=args.variability)
         print(f"{summary['path']}: {summary['sets']} sets x {summary['positions']} FRFs x {summary['frequencies']} "

@@ -120,7 +120,7 @@ def test_fit_and_diagnose_skip_invalid_sets_read_by_the_same_reader(tmp_path, ca
 @pytest.mark.parametrize("command", ["fit", "replay", "diagnose"])
 def test_track_preset_is_one_spelling_and_preset_a_deprecated_alias(command, capsys):
     parse = build_parser([command]).parse_args
-    assert parse([command, "bag"]).track_preset == "track_a"
+    assert parse([command, "bag"]).track_preset is None          # from the bag's track_id (issue 12)
     assert parse([command, "bag", "--track-preset", "track_b"]).track_preset == "track_b"
     assert "deprecated" not in capsys.readouterr().err
     assert parse([command, "bag", "--preset", "track_b"]).track_preset == "track_b"

@@ -62,8 +62,9 @@ class TrackConditionMonitor(Node):
 
     def __init__(self, *, estimator_factory: Callable[[ProcessorSettings], Estimator | None] = default_estimator) -> None:
         super().__init__(NODE_NAME)
-        self.declare_parameter("track_preset", "track_a", ParameterDescriptor(
-            description="parameter preset the fit starts from (track_a, track_b)"))
+        self.declare_parameter("track_preset", "", ParameterDescriptor(
+            description="parameter preset or TOML file the fit starts from (track_a, track_b); "
+                        "empty: the one each set's track_id names"))
         self.declare_parameter("model_variant", "flexible_sleeper", ParameterDescriptor(
             description="track model variant to fit"))
         self.declare_parameter("fit_options", "{}", ParameterDescriptor(

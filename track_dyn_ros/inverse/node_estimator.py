@@ -25,7 +25,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from track_dyn_ros.model.measurement import MeasurementSet
-from track_dyn_ros.model.parameters import TrackParameters, load_preset
+from track_dyn_ros.model.parameters import TrackParameters, parameters_for_track
 
 from track_dyn_ros.inverse.fit import FitOptions, FitProgress, FitWeights, fit_track
 from track_dyn_ros.model.spec import ModelSpec
@@ -107,7 +107,10 @@ def make_estimator(settings: Any, *, progress: Callable[[FitProgress], None] | N
     with ``settings.fit_options`` and ``settings.model_variant``, and returns the fields of the
     TrackEstimate message. Options are checked here, once, so a bad option fails at start-up.
     ``progress``: FitProgress callback (default: the ``track_dyn_ros.inverse`` logger)."""
-    track = base or load_preset(getattr(settings, "track_preset", "track_a"))
+    preset = getattr(settings, "track_preset", None)
+    # an explicit preset is checked here, once (a bad one fails at start-up); without one each set's
+    # track_id must name its parameters (model.parameters.parameters_for_track: no silent default)
+    track = base or (parameters_for_track([], preset)[0] if preset else None)
     config = fit_configuration(getattr(settings, "fit_options", {}) or {},
                                model_variant=getattr(settings, "model_variant", "flexible_sleeper") or
                                "flexible_sleeper",
@@ -115,7 +118,8 @@ def make_estimator(settings: Any, *, progress: Callable[[FitProgress], None] | N
     report = progress or logging_progress()
 
     def estimator(measurement_set: MeasurementSet, decay_rate=None, *, settings=None) -> dict[str, Any]:
-        estimate = fit_track([measurement_set], track, progress=report, **config)
+        start = track or parameters_for_track([measurement_set.track_id])[0]
+        estimate = fit_track([measurement_set], start, progress=report, **config)
         return estimate.message_fields()
 
     estimator.configuration = config          # for inspection and tests

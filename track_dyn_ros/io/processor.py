@@ -132,7 +132,9 @@ class Estimator(Protocol):
 class ProcessorSettings:
     """Settings of the processing (ROS parameters of the node, options of replay).
 
-    track_preset: parameter preset the fit starts from ("track_a", "track_b").
+    track_preset: parameter preset (or TOML parameter file) the fit starts from ("track_a",
+    "track_b"); None or "": the one each set's track_id names (a set naming none gets a failed
+    estimate saying so - never a silent default).
     model_variant: model variant to fit (e.g. "flexible_sleeper"). fit_options: options passed
     to the estimator. level_floor_db: EN 15461 level floor for the decay rate, dB (< 0).
     node_name: name used in the diagnostics statuses. diagnose_threshold_db: run the discrepancy
@@ -141,7 +143,7 @@ class ProcessorSettings:
     rates only; every estimate then says that estimation is switched off).
     """
 
-    track_preset: str = "track_a"
+    track_preset: str | None = None
     model_variant: str = "flexible_sleeper"
     fit_options: Mapping[str, Any] = field(default_factory=dict)
     level_floor_db: float = -15.0
@@ -315,14 +317,15 @@ class MeasurementProcessor:
         from track_dyn_ros.inverse.discrepancy import diagnose
         from track_dyn_ros.inverse.effect_fit import EffectFitter
         from track_dyn_ros.model.spec import ModelSpec
-        from track_dyn_ros.model.parameters import load_preset
+        from track_dyn_ros.model.parameters import parameters_for_track
 
         identity = request.identity
         values: dict[str, Any] = {"site_id": identity["site_id"], "track_id": identity["track_id"],
                                   "direction": identity["direction"], "stamp_ns": identity["stamp_ns"],
                                   "reason": reason}
         try:
-            fitter = EffectFitter([request.measurement_set], load_preset(self.settings.track_preset))
+            base, _ = parameters_for_track([request.measurement_set.track_id], self.settings.track_preset)
+            fitter = EffectFitter([request.measurement_set], base)
             report = diagnose(fitter, directions=fitter.directions, baseline=ModelSpec.baseline(n_sleepers=61))
         except Exception as error:  # noqa: BLE001 - a failed diagnosis is reported, never fatal
             message = f"discrepancy workflow failed: {type(error).__name__}: {error}"

@@ -56,8 +56,11 @@ def add_direction_argument(parser: argparse.ArgumentParser, help: str) -> None:
 
 def add_track_preset_argument(parser: argparse.ArgumentParser | argparse._MutuallyExclusiveGroup,
                               help: str) -> None:
-    """--track-preset NAME (default track_a), and its old spelling --preset, deprecated."""
-    parser.add_argument("--track-preset", dest="track_preset", default="track_a", help=help)
+    """--track-preset NAME|FILE.toml (default: what the sets' track_id names; never a silent
+    default), and its old spelling --preset, deprecated."""
+    parser.add_argument("--track-preset", dest="track_preset", default=None, metavar="NAME|FILE.toml",
+                        help=help + " (default: the preset or parameter file the bag's track_id names; "
+                                    "required if it names none)")
     parser.add_argument("--preset", dest="track_preset", action=DeprecatedAlias, new="--track-preset",
                         help="deprecated spelling of --track-preset")
 

@@ -28,12 +28,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--n-sleepers", type=int, default=61, help="sleepers in the model (default 61)")
     parser.add_argument("--threshold", type=float, default=10.0,
                         help="BIC decrease needed to accept an effect (default 10)")
-    parser.add_argument("--set-index", type=int, default=0,
-                        help="which measurement set of each direction to diagnose (default the first)")
+    parser.add_argument("--set-index", type=int, default=None,
+                        help="diagnose only this measurement set of each direction (default: all sets - "
+                             "mid-span, above a sleeper, several bays - together)")
     parser.set_defaults(func=run)
 
 
-def _read_sets(path: Path, direction: str, index: int):
+def _read_sets(path: Path, direction: str, index: int | None):
+    """Every valid set of the bag in ``direction`` ('both': all), or only the ``index``-th of each."""
     per_direction: dict[str, list] = {}
     sets = valid_measurement_sets(
         path, on_warning=lambda w: print(f"warning: {w}", file=sys.stderr),
@@ -42,8 +44,8 @@ def _read_sets(path: Path, direction: str, index: int):
         per_direction.setdefault(mset.direction.value, []).append(mset)
     chosen = []
     for d, sets in sorted(per_direction.items()):
-        if direction in ("both", d) and index < len(sets):
-            chosen.append(sets[index])
+        if direction in ("both", d):
+            chosen += sets if index is None else sets[index:index + 1]
     return chosen
 
 
@@ -51,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     from track_dyn_ros.inverse.discrepancy import diagnose
     from track_dyn_ros.inverse.effect_fit import EffectFitter
     from track_dyn_ros.model.spec import ModelSpec
-    from track_dyn_ros.model.parameters import load_preset
+    from track_dyn_ros.model.parameters import ParameterError, parameters_for_track
     from track_dyn_ros.plots.discrepancy import plot_discrepancy
 
     try:
@@ -62,8 +64,14 @@ def run(args: argparse.Namespace) -> int:
     if not msets:
         print(f"track-dyn diagnose: no usable measurement set in {args.bag}", file=sys.stderr)
         return 1
+    try:
+        base, source = parameters_for_track([m.track_id for m in msets], args.track_preset)
+    except ParameterError as error:
+        print(f"track-dyn diagnose: {error}", file=sys.stderr)
+        return 2
+    print(f"{args.bag}: diagnosing {len(msets)} measurement set(s); track parameters {base.name} ({source})")
     t0 = time.perf_counter()
-    fitter = EffectFitter(msets, load_preset(args.track_preset))
+    fitter = EffectFitter(msets, base)
     report = diagnose(fitter, directions=fitter.directions, baseline=ModelSpec.baseline(n_sleepers=args.n_sleepers),
                       threshold=args.threshold,
                       progress=lambda m: print(f"[{time.perf_counter() - t0:6.1f} s] {m}", flush=True))

@@ -26,7 +26,7 @@ from track_dyn_ros.inverse.node_estimator import fit_configuration
 from track_dyn_ros.inverse.fit import FitError, FitProgress, fit_track
 from track_dyn_ros.inverse.parameters import ESTIMABLE_PARAMETERS
 from track_dyn_ros.model.measurement import MeasurementSet
-from track_dyn_ros.model.parameters import ParameterError, load_parameters_file, load_preset
+from track_dyn_ros.model.parameters import ParameterError, load_parameters_file, parameters_for_track
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -155,7 +155,7 @@ def run(args: argparse.Namespace) -> int:
     out, err = sys.stdout, sys.stderr
     try:
         config = _options(args)
-        base = load_parameters_file(args.parameters) if args.parameters else load_preset(args.track_preset)
+        explicit = load_parameters_file(args.parameters) if args.parameters else None
     except (ValueError, ParameterError, OSError) as error:
         print(f"track-dyn fit: invalid option: {error}", file=err)
         return 2
@@ -171,6 +171,13 @@ def run(args: argparse.Namespace) -> int:
         which = "" if args.direction == "both" else f" {args.direction}"
         print(f"track-dyn fit: {args.bag} holds no valid{which} measurement set", file=err)
         return 1
+    try:
+        base, source = ((explicit, f"given: {args.parameters}") if explicit is not None else
+                        parameters_for_track([s.track_id for s in sets], args.track_preset))
+    except ParameterError as error:
+        print(f"track-dyn fit: {error}", file=err)
+        return 2
+    print(f"track parameters: {base.name} ({source})")
     counts = {d: sum(s.direction.value == d for s in sets) for d in ("vertical", "lateral")}
     print(f"{args.bag}: fitting {len(sets)} measurement set(s) "
           f"({', '.join(f'{n} {d}' for d, n in counts.items() if n)}) with preset/parameters "
