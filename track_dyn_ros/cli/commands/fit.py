@@ -177,11 +177,10 @@ def run(args: argparse.Namespace) -> int:
     except ParameterError as error:
         print(f"track-dyn fit: {error}", file=err)
         return 2
-    print(f"track parameters: {base.name} ({source})")
     counts = {d: sum(s.direction.value == d for s in sets) for d in ("vertical", "lateral")}
     print(f"{args.bag}: fitting {len(sets)} measurement set(s) "
           f"({', '.join(f'{n} {d}' for d, n in counts.items() if n)}) with preset/parameters "
-          f"{base.name}", file=out)
+          f"{base.name} ({source})", file=out)
 
     def progress(p: FitProgress) -> None:
         print(f"  [{p.elapsed_s:6.1f} s] {p.stage:11s} {p.message}", file=out, flush=True)
