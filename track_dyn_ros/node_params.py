@@ -68,11 +68,13 @@ def _one_of(*choices: str) -> Callable[[Any], str | None]:
 
 
 def _preset(name: str) -> str | None:
-    from track_dyn_ros.model.parameters import load_preset
+    if not name.strip():
+        return None                     # empty: each set's track_id names its parameters
+    from track_dyn_ros.model.parameters import parameters_for_track
     try:
-        load_preset(name)
+        parameters_for_track([], name)
     except Exception as error:  # noqa: BLE001 - any failure is the reason
-        return f"unknown track preset {name!r} ({error})"
+        return f"unknown track preset or parameter file {name!r} ({error})"
     return None
 
 
@@ -89,8 +91,9 @@ GIB = 1 << 30
 PARAMETERS: tuple[NodeParameter, ...] = (
     NodeParameter("estimator", "fit", "'fit': fit the track model to every accepted set; 'none': decay rates only",
                   validate=_one_of("fit", "none")),
-    NodeParameter("track_preset", "track_a", "parameter preset the fit starts from (track_a, track_b)",
-                  validate=_preset),
+    NodeParameter("track_preset", "", "parameter preset or TOML parameter file the fit starts from (track_a, "
+                  "track_b); empty: the one each set's track_id names (a set naming none gets a failed estimate "
+                  "saying so)", validate=_preset),
     NodeParameter("model_variant", "flexible_sleeper", "track model variant to fit (see docs/inverse.md)",
                   validate=_not_empty),
     NodeParameter("fit_options", "{}", "options of the fit, a JSON object (see docs/inverse.md)",
