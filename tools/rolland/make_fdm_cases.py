@@ -54,7 +54,7 @@ RIGHT_MARGIN = 3.0        # m of supported track beyond the farthest position, b
 PULSE_SIGMA = 0.7e-4      # s, rolland GaussianImpulse.sigma (default); a is irrelevant (linear)
 DECAY_TAIL = 0.05         # last 5 % of the record ...
 DECAY_LEVEL = 1e-5        # ... at most 1e-5 of the peak, for the response low-passed at:
-DECAY_LOWPASS_HZ = 4200.0  # 12th-order Butterworth, zero-phase (see lowpass)
+DECAY_LOWPASS_HZ = 4200.0  # 32nd-order Butterworth, causal (see lowpass)
 MAX_RECORD = 8.0          # s, longest record tried
 BAND_LINES = 256          # minimum lines per one-third-octave band (50 Hz band sets the padding)
 GRID_PER_DECADE = 400     # stored complex FRF grid, log-spaced ...
@@ -332,15 +332,19 @@ def run_once(case: Case, excitation: str, record: float) -> dict:
 
 
 def lowpass(u: np.ndarray) -> np.ndarray:
-    """u low-passed at DECAY_LOWPASS_HZ (12th-order Butterworth, forward-backward: 24th-order
-    magnitude, no phase shift). The rail's Timoshenko shear cut-on, sqrt(kappa G A / (rho I)) / 2 pi
-    = 5.69 kHz, is a zero-group-velocity mode that rolland's rail damping (on translation only)
-    barely damps; it rings for seconds at the force. Above the analysis bands (<= 5.6 kHz), it is
-    removed before the decay test (63 dB down at 5.69 kHz; -6 dB at 4.2 kHz)."""
-    from scipy.signal import butter, sosfiltfilt
+    """u low-passed at DECAY_LOWPASS_HZ: 32nd-order Butterworth, causal (no end transient; its
+    ~1 ms group delay is negligible against the 5 % tail window), 84 dB down at 5.69 kHz.
 
-    sos = butter(12, DECAY_LOWPASS_HZ, btype="low", fs=1.0 / DT, output="sos")
-    return sosfiltfilt(sos, u, axis=0)
+    Why: the rail's Timoshenko shear cut-on, sqrt(kappa G A / (rho I)) / 2 pi = 5.69 kHz, is a
+    zero-group-velocity mode that rolland's rail damping (viscous, on translation only) barely
+    damps; it rings for seconds (measured: it is the whole raw tail of Track A's first run, where
+    everything below 4 kHz had decayed to < 1e-6 of the peak within 0.4 s). It lies above the
+    analysis bands (<= 5.62 kHz), so the decay test is applied to the content below ~4.2 kHz and
+    the raw tail ratio is stored beside it."""
+    from scipy.signal import butter, sosfilt
+
+    sos = butter(32, DECAY_LOWPASS_HZ, btype="low", fs=1.0 / DT, output="sos")
+    return sosfilt(sos, u, axis=0)
 
 
 def tail_ratio(u: np.ndarray, *, filtered: bool = True) -> np.ndarray:
@@ -477,7 +481,7 @@ def _latest_raw(cache: Path, case: Case, excitation: str) -> dict | None:
 
 
 def initial_record_for(case: Case) -> float:
-    if case.kind == "hanging" or (case.kind == "pad" and case.track == "A"):
+    if case.kind == "hanging":
         return 2.0
     return 0.4
 
@@ -528,6 +532,24 @@ def case_meta(case: Case) -> dict:
             "dx_m": DX, "dt_s": DT, "pml_m": PML_LENGTH, "pulse_sigma_s": PULSE_SIGMA}
 
 
+def print_status(cases: list[Case], cache: Path, out_dir: Path) -> None:
+    """Markdown table: per case and run, record length, decay test, wall time of the FDM run(s)."""
+    print("| case | run | record (s) | tail/peak low-passed (raw) | decayed | FDM wall time (s) | file |")
+    print("|---|---|---|---|---|---|---|")
+    for c in cases:
+        for exc in ("midspan", "sleeper"):
+            path = cache / f"{c.name}__{exc}.npz"
+            if not path.exists():
+                continue
+            with np.load(path, allow_pickle=False) as z:
+                attempts = json.loads(str(z["attempts_json"]))
+                walls = " + ".join(f"{a['wall_s']:.0f}" for a in attempts)
+                f = out_dir / f"fdm_{c.name}.npz"
+                print(f"| {c.name} | {exc} | {float(z['record_s']):.2f} | {float(z['tail_ratio']):.1e} "
+                      f"({float(z['tail_ratio_unfiltered']):.1e}) | {bool(z['decayed'])} | {walls} | "
+                      f"{f.name if f.exists() else 'pending (other run missing)'} |")
+
+
 def write_truth(cases: list[Case], path: Path) -> None:
     """All cases' truth: per-support pad k, c, ballast k, c, support x from the mid-span force."""
     out = []
@@ -553,8 +575,13 @@ def main(argv=None) -> int:
     parser.add_argument("--record", type=float, help="override the initial record length, s")
     parser.add_argument("--write-truth", type=Path,
                         help="write every case's truth (per-support values) as JSON to this path, exit")
+    parser.add_argument("--status", action="store_true",
+                        help="print a markdown table of the finished runs in the cache and exit")
     args = parser.parse_args(argv)
     cases = all_cases()
+    if args.status:
+        print_status(cases, args.cache, args.out)
+        return 0
     if args.write_truth:
         write_truth(cases, args.write_truth)
         return 0
