@@ -20,6 +20,7 @@ Outputs are :class:`Output` records (topic, type, field mapping, stamp); seriali
 from __future__ import annotations
 
 import math
+import time
 import traceback
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -44,6 +45,7 @@ __all__ = [
     "ProcessorSettings",
     "MeasurementProcessor",
     "NO_ESTIMATOR_REASON",
+    "fully_qualified",
     "default_estimator",
 ]
 
@@ -53,6 +55,17 @@ TRACK_ESTIMATE_TOPIC = "track_estimate"
 DISCREPANCY_REPORT_TOPIC = "discrepancy_report"
 DIAGNOSE_REQUEST_TOPIC = "diagnose_request"
 DIAGNOSTICS_TOPIC = "/diagnostics"
+
+
+
+def fully_qualified(topic: str, namespace: str = "/") -> str:
+    """A topic name as ROS resolves it in ``namespace``: ``decay_rate`` -> ``/decay_rate``
+    (what logs and bags record; relative names are for creating publishers, so that a node
+    namespace applies)."""
+    if topic.startswith("/"):
+        return topic
+    return namespace.rstrip("/") + "/" + topic
+
 
 NO_ESTIMATOR_REASON = "estimation switched off (estimator none)"
 
@@ -145,7 +158,7 @@ class ProcessorSettings:
     model_variant: str = "flexible_sleeper"
     fit_options: Mapping[str, Any] = field(default_factory=dict)
     level_floor_db: float = -15.0
-    node_name: str = "track_condition_monitor"
+    node_name: str = "/track_condition_monitor"   # fully qualified, as the node names its statuses
     diagnose_threshold_db: float = 0.0
     estimator: str = "fit"
 
@@ -245,6 +258,16 @@ class MeasurementProcessor:
         """Stage-1 result for bytes that are not a MeasurementSet in CDR at all."""
         identity = {"site_id": "", "track_id": "", "direction": "", "stamp_ns": 0, "frame_id": ""}
         return self._rejected(identity, MeasurementError("measurement_set", f"cannot decode the message: {reason}"))
+
+    def reject(self, identity: Mapping[str, Any], error: MeasurementError) -> ProcessResult:
+        """Stage-1 result rejecting a set for ``error`` found before decoding (e.g. a size limit)."""
+        return self._rejected(dict(identity), error)
+
+    def status(self, stage: str, level: int, message: str, values: Mapping[str, Any],
+               identity: Mapping[str, Any] | None = None) -> Output:
+        """A /diagnostics status of this processor's node (e.g. the node's periodic summary)."""
+        identity = identity or {"site_id": "", "track_id": "", "stamp_ns": 0, "frame_id": ""}
+        return self._diagnostics(identity, stage, level, message, values)
 
     def _rejected(self, identity: Mapping[str, Any], error: MeasurementError) -> ProcessResult:
         self.rejected += 1
@@ -346,6 +369,8 @@ class MeasurementProcessor:
         status = {"level": int(level), "name": f"{self.settings.node_name}: {stage}", "message": message,
                   "hardware_id": hardware, "values": _key_values(values)}
         stamp = identity["stamp_ns"] if self.clock is None else int(self.clock())
+        if stamp <= 0:          # sim time before the first /clock, or a set without stamp: never 0
+            stamp = time.time_ns()
         msg = {"header": convert.header(stamp, identity["frame_id"]), "status": [status]}
         return Output(DIAGNOSTICS_TOPIC, convert.DIAGNOSTIC_ARRAY_TYPE, msg, identity["stamp_ns"])
 
