@@ -70,6 +70,12 @@ _SETTINGS = ("track_preset", "model_variant", "fit_options", "level_floor_db", "
 _ESTIMATOR_INPUTS = ("track_preset", "model_variant", "fit_options", "estimator", "level_floor_db")
 
 
+def _level_floor(value: float) -> float | None:
+    """The ROS parameter level_floor_db (0 = every position summed) as ProcessorSettings takes it."""
+    value = float(value)
+    return None if value == 0.0 else value
+
+
 def default_log_path(now: float | None = None) -> Path:
     """rosbag2-style name in the working directory, track_condition_monitor_YYYY_MM_DD-HH_MM_SS,
     with _2, _3 ... appended if that exists (never an existing path)."""
@@ -176,8 +182,8 @@ class TrackConditionMonitor(Node):
         fields = {name: values[name] for name in _SETTINGS if name in values}
         if "fit_options" in fields:
             fields["fit_options"] = node_params.fit_options_from(fields["fit_options"])
-        if "level_floor_db" in fields:          # the parameter's 0 is "every position summed"
-            fields["level_floor_db"] = float(fields["level_floor_db"]) or None
+        if "level_floor_db" in fields:
+            fields["level_floor_db"] = _level_floor(fields["level_floor_db"])
         try:
             return replace(base, **fields)
         except ValueError as error:
