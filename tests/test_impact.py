@@ -241,6 +241,7 @@ def _noisy_decay(model):
     band centres, difference dB of 10 log10, predicted spread dB (inverse.data's first-order
     propagation of the B&P errors), and the criterion max(0.05, 3 spread)."""
     from track_dyn_ros.inverse.data import prepare_measurement_set
+    from track_dyn_ros.model.decay import PAPER_LEVEL_FLOOR_DB
     from track_dyn_ros.model.hammer_test import measurement_set_from_receptance
     from track_dyn_ros.model.measurement import Quantity
 
@@ -258,10 +259,16 @@ def _noisy_decay(model):
             direction="vertical", sleeper_spacing_m=model["spacing"], excitation_offset_m=model["spacing"] / 2,
             quantity=Quantity.ACCELERANCE, coherence=result.coherence[:, sel], n_averages=result.n_averages)
 
-    d_clean = decay_rate(f, clean.h1[:, sel], distances, direction="vertical", source="measured")
-    d_noisy = decay_rate(f, noisy.h1[:, sel], distances, direction="vertical", source="measured")
+    # The paper's exclusion of positions more than 15 dB below the point FRF: the far positions
+    # here are pure noise (coherence ~0), whose |H1|^2 bias no first-order spread describes; summing
+    # them (EN 15461's default since issue 11) biases every band below 1 kHz (docs/import.md).
+    floor = PAPER_LEVEL_FLOOR_DB
+    d_clean = decay_rate(f, clean.h1[:, sel], distances, direction="vertical", source="measured",
+                         level_floor_db=floor)
+    d_noisy = decay_rate(f, noisy.h1[:, sel], distances, direction="vertical", source="measured",
+                         level_floor_db=floor)
     prepared = prepare_measurement_set(mset(noisy), points_per_decade=None, band_range_hz=(50.0, 1000.0),
-                                       position_scatter=False, smooth_octaves=None)
+                                       position_scatter=False, smooth_octaves=None, level_floor_db=floor)
     spread = np.sqrt(np.diag(prepared.decay_covariance_db2))
     index = np.searchsorted(d_clean.band_centres_hz, prepared.band_centres_hz)
     diff = 10 * np.log10(d_noisy.decay_db_per_m[index] / d_clean.decay_db_per_m[index])

@@ -290,7 +290,8 @@ def _scatter_variance(levels_db: np.ndarray, distances: np.ndarray, used: np.nda
 def prepare_measurement_set(mset: MeasurementSet, *, label: str = "", points_per_decade: float | None = 50.0,
                             band_range_hz: tuple[float, float] = DEFAULT_BAND_RANGE_HZ,
                             level_floor_db: float | None = None, min_coherence: float = 0.5,
-                            smooth_octaves: float | None = 1 / 3, position_scatter: bool = True) -> PreparedSet:
+                            smooth_octaves: float | None = 1 / 3, position_scatter: bool = True,
+                            decay_on_fit_lines: bool = False) -> PreparedSet:
     """Reduce a measurement set to the fit's quantities (see the module docstring).
 
     A band is valid when at least two positions (the point FRF and a transfer) pass the level
@@ -298,7 +299,10 @@ def prepare_measurement_set(mset: MeasurementSet, *, label: str = "", points_per
     a mobility line is used when its coherence is at least ``min_coherence``. The random errors
     are smoothed over +-``smooth_octaves`` (see :func:`smoothed_relative_error`; None: raw).
     ``position_scatter``: estimate the position-to-position scatter and add the decay-rate
-    variance it causes (:func:`position_scatter_db`)."""
+    variance it causes (:func:`position_scatter_db`). ``decay_on_fit_lines``: integrate the measured
+    decay rate on the thinned fit lines, as a forward model without a band-aware grid does (the
+    discrepancy workflow's), instead of on every measured line: model and measurement then use
+    the same rule on the same lines."""
     mset.validate()
     direction = mset.direction.value
     f_all = mset.frequency_hz
@@ -333,7 +337,7 @@ def prepare_measurement_set(mset: MeasurementSet, *, label: str = "", points_per
         distances = np.abs(offsets)
         order = np.argsort(distances, kind="stable")
         # the measured decay rate on every measured line of the band range (not the thinned fit lines)
-        lines = fit_lines(f_all, f_min, f_max, None)
+        lines = idx if decay_on_fit_lines else fit_lines(f_all, f_min, f_max, None)
         measured = decay_rate(f_all[lines], values_all[:, lines][order], distances[order], direction=direction,
                               source="measured", bands=(centres, lower, upper), level_floor_db=level_floor_db,
                               quantity=quantity)

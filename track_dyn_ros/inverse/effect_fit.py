@@ -53,7 +53,8 @@ class EffectFitter:
         self.sets: dict[str, list[PreparedSet]] = {d: [] for d in self.directions}
         for i, m in enumerate(self.measurements):
             self.sets[m.direction.value].append(
-                prepare_measurement_set(m, label=f"[{i}]", points_per_decade=self.points_per_decade))
+                prepare_measurement_set(m, label=f"[{i}]", points_per_decade=self.points_per_decade,
+                                        decay_on_fit_lines=True))
         # the fixed noise model: random error plus the floor, the same for every specification
         self.weights = FitWeights(decay_extra_db=self.noise_floor_db, mobility_extra_db=self.noise_floor_db)
         measured, labels = [], []
