@@ -137,8 +137,8 @@ def model_responses_with_effects(track: str, direction: str, effects: Sequence[s
 #: The discrepancy demo: Track A, vertical, with the sleeper just beyond the test bay hanging
 #: (8 % of its ballast support left) - a model without that effect cannot fit it.
 DEMOS = {
-    "demo_hidden_effect": ("track_a", "vertical", ("hanging_sleepers",),
-                           {"support_fraction_before": 1.0, "support_fraction_after": 0.08}),
+    "demo_hidden_effect": ("track_a", "vertical", ("hanging_sleeper",),
+                           {"hanging_sleeper_location": 1, "hanging_sleeper_support_fraction": 0.08}),
 }
 
 SAMPLES = {  # name: (preset, direction)

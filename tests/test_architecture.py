@@ -43,8 +43,9 @@ def test_a_new_sleeper_kind_is_one_registration(heavy_kind):
     assert {type(s.sleeper) for s in model.supports} == {HeavyMassSleeper}
     assert model.supports[0].sleeper.mass == pytest.approx(params.sleeper.mass)   # half of twice the mass
     # an effect rebuilding sleepers keeps their registered kind (it is not guessed from the class)
-    hanging = spec.with_effect("hanging_sleepers").model(
-        params, "vertical", {"support_fraction_before": 0.0, "support_fraction_after": 0.5})
+    hanging = spec.with_effect("hanging_sleeper").with_effect("second_hanging_sleeper").model(
+        params, "vertical", {"hanging_sleeper_location": 0, "hanging_sleeper_support_fraction": 0.0,
+                             "second_hanging_sleeper_location": 1, "second_hanging_sleeper_support_fraction": 0.5})
     changed = [s.sleeper for s, t in zip(hanging.supports, model.supports) if s.sleeper != t.sleeper]
     assert len(changed) == 2 and all(type(s) is HeavyMassSleeper for s in changed)
     nominal = model.supports[0].sleeper.stiffness_vertical

@@ -16,22 +16,25 @@ misfit remains in the null draws, from the decay-rate scatter alone); for it the
 that it shrinks and that the final residuals are consistent with the noise. Both are printed.
 
 Data with no hidden effect: no effect named in at least 9 of 10. Two hidden effects: both named
-within two iterations in at least 3 of 5. Draws run in two processes (2 cores).
+within two iterations in at least 4 of 6 (one pair is two hanging sleepers). Draws run in two
+processes (2 cores).
 """
 import os
 from concurrent.futures import ProcessPoolExecutor
 
 import pytest
 
+from track_dyn_ros.inverse.discrepancy import BASELINE
 from track_dyn_ros.inverse.effects import EFFECTS
 from helpers.proof_harness import run_case_safely
 
 pytestmark = pytest.mark.slow
 
-SINGLE = [(name,) for name in EFFECTS]
-PAIRS = [("flexible_sleeper", "pad_stiffening"), ("hanging_sleepers", "pad_stiffening"),
-         ("cross_section_deformation", "hanging_sleepers"), ("flexible_sleeper", "irregular_spacing"),
-         ("cross_section_deformation", "flexible_sleeper")]
+#: Every effect that applies to the baseline alone (a second hanging sleeper needs a first: pairs).
+SINGLE = [(name,) for name in EFFECTS if EFFECTS[name].applies(BASELINE)]
+PAIRS = [("flexible_sleeper", "pad_stiffening"), ("hanging_sleeper", "pad_stiffening"),
+         ("cross_section_deformation", "hanging_sleeper"), ("flexible_sleeper", "irregular_spacing"),
+         ("cross_section_deformation", "flexible_sleeper"), ("hanging_sleeper", "second_hanging_sleeper")]
 
 
 def _single_thread():
@@ -57,7 +60,7 @@ def outcomes():
     return results
 
 
-@pytest.mark.parametrize("effect", list(EFFECTS))
+@pytest.mark.parametrize("effect", [h[0] for h in SINGLE])
 def test_each_hidden_effect_is_named_and_the_gap_shrinks(outcomes, effect):
     draws = [r for r in outcomes if r.hidden == (effect,)]
     assert len(draws) == 5
@@ -77,6 +80,6 @@ def test_no_effect_is_named_when_none_is_hidden(outcomes):
 
 def test_two_hidden_effects_are_both_named_within_two_iterations(outcomes):
     draws = [r for r in outcomes if len(r.hidden) == 2]
-    assert len(draws) == 5
+    assert len(draws) == len(PAIRS) == 6
     both = [r for r in draws if set(r.hidden) <= set(r.named[:2])]
-    assert len(both) >= 3, [(r.hidden, r.named) for r in draws]
+    assert len(both) >= 4, [(r.hidden, r.named) for r in draws]

@@ -19,8 +19,9 @@ DEMO = "bags/demo_hidden_effect"
 
 
 def test_catalogue_has_the_required_effects_with_physics_and_bounds():
-    required = {"flexible_sleeper", "pad_stiffening", "cross_section_deformation",
-                "hanging_sleepers", "distributed_pad", "irregular_spacing"}
+    required = {"flexible_sleeper", "pad_stiffening", "cross_section_deformation", "distributed_pad",
+                "hanging_sleeper", "second_hanging_sleeper", "pad_defect", "pad_scatter", "viscous_pad",
+                "pad_extent", "ballast_gradient", "irregular_spacing"}
     assert required <= set(EFFECTS)
     for effect in EFFECTS.values():
         assert len(effect.description) > 40 and effect.band_hz[0] < effect.band_hz[1]
@@ -33,8 +34,11 @@ def test_effects_change_the_model_where_they_should():
     params = load_preset("track_a")
     f = np.geomspace(50, 5000, 30)
     base = build_track_model(params, "vertical", BASELINE.__class__(n_sleepers=31)).evaluate(f)
-    hanging = build_track_model(params, "vertical", ModelConfig(n_sleepers=31).with_effect("hanging_sleepers"),
-                                {"support_fraction_before": 0.0, "support_fraction_after": 0.0}).evaluate(f)
+    both = ModelConfig(n_sleepers=31).with_effect("hanging_sleeper").with_effect("second_hanging_sleeper")
+    hanging = build_track_model(params, "vertical", both,
+                                {"hanging_sleeper_location": 0, "hanging_sleeper_support_fraction": 0.0,
+                                 "second_hanging_sleeper_location": 1,
+                                 "second_hanging_sleeper_support_fraction": 0.0}).evaluate(f)
     low, high = f < 300, f > 1500
     change = np.abs(20 * np.log10(np.abs(hanging.point_mobility_mid_span / base.point_mobility_mid_span)))
     assert change[low].max() > 3.0 and change[high].max() < 0.5
@@ -99,9 +103,11 @@ def demo_report(tmp_path_factory):
 def test_diagnose_names_the_hidden_effect_of_the_demo_bag(demo_report):
     out, stdout = demo_report
     data = json.loads((out / "discrepancy.json").read_text())
-    assert data["effects_named"] == ["hanging_sleepers"]
+    assert data["effects_named"] == ["hanging_sleeper"]
+    assert data["final"]["values"]["hanging_sleeper_location"] == 1          # the bag's truth: sleeper +1
+    assert data["faults_named"] == ["hanging_sleeper"] and "sleeper +1" in data["findings"][0]
     assert data["misfit_after_db"] < 0.5 * data["misfit_before_db"]
-    assert "effects named: hanging_sleepers" in stdout
+    assert "effects named: hanging_sleeper" in stdout
     png = (out / "discrepancy_residuals.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -121,10 +127,10 @@ def test_processor_diagnoses_when_the_residual_exceeds_the_threshold():
     reports = [o for o in outputs if o.topic == DISCREPANCY_REPORT_TOPIC]
     assert len(reports) == 1
     msg = reports[0].message
-    assert msg["effect_chosen"] == "hanging_sleepers" and msg["effects_named"] == ["hanging_sleepers"]
+    assert msg["effect_chosen"] == "hanging_sleeper" and msg["effects_named"] == ["hanging_sleeper"]
     assert len(msg["effects_tried"]) == len(msg["scores"]) == len(msg["delta_bic"]) >= 5
     decoded = bag.deserializer_for(convert.DISCREPANCY_REPORT_TYPE)(
         bag.serializer_for(convert.DISCREPANCY_REPORT_TYPE)(msg))
     assert decoded.misfit_after_db < decoded.misfit_before_db
     status = [o for o in outputs if o.topic == "/diagnostics"][-1].message["status"][0]
-    assert "hanging_sleepers" in status["message"]
+    assert "hanging_sleeper" in status["message"]

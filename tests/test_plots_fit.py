@@ -149,7 +149,7 @@ def test_discrepancy_legend_stays_off_the_data(tmp_path, monkeypatch):
     labels = [ResidualLabel("vertical", q, float(b)) for q in ("decay", "mobility") for b in bands]
     baseline = SimpleNamespace(labels=labels, residual_db=np.linspace(-3, 3, len(labels)))
     final = SimpleNamespace(labels=labels, residual_db=np.linspace(-0.3, 0.3, len(labels)))
-    report = SimpleNamespace(baseline=baseline, final=final, effects_named=("hanging_sleepers",),
+    report = SimpleNamespace(baseline=baseline, final=final, effects_named=("hanging_sleeper",),
                              misfit_before_db=2.0, misfit_after_db=0.2)
     captured = {}
     real_savefig = plt.Figure.savefig
@@ -164,5 +164,5 @@ def test_discrepancy_legend_stays_off_the_data(tmp_path, monkeypatch):
     fig = captured["fig"]
     _assert_legends_off_the_data(fig)
     texts = [t for legend in _legends(fig) for t in _labels(legend)]
-    assert any(t.startswith("where hanging_sleepers acts (40–500 Hz)") for t in texts)
+    assert any(t.startswith("where hanging_sleeper acts (40–500 Hz)") for t in texts)
     assert fig.axes[1].get_xlabel() == "frequency (Hz)"

@@ -28,16 +28,29 @@ TRACK_RANGES = {
 
 
 def _draw_effect_values(name: str, rng: np.random.Generator) -> dict[str, float]:
-    """Realistic values of a hidden effect's parameters (clearly present, not extreme)."""
+    """Realistic values of a hidden effect's parameters (clearly present, not extreme); located
+    faults near the force, where a hammer test sees a single support."""
     if name == "pad_stiffening":
         return {"pad_stiffening_exponent": float(rng.uniform(0.12, 0.3))}
-    if name == "hanging_sleepers":
-        # one or both sleepers of the excited bay hang (5-15 % of the nominal support left)
-        both = rng.random() < 0.5
-        voided = float(rng.uniform(0.0, 0.15))
-        other = float(rng.uniform(0.0, 0.15)) if both else 1.0
-        pair = (voided, other) if rng.random() < 0.5 else (other, voided)
-        return {"support_fraction_before": pair[0], "support_fraction_after": pair[1]}
+    if name in ("hanging_sleeper", "second_hanging_sleeper"):
+        # a sleeper near the excited bay hangs (0-15 % of the nominal support left); the second
+        # one of a pair is on the other side of the bay
+        location = int(rng.integers(-1, 3)) if name == "hanging_sleeper" else int(rng.integers(3, 5))
+        return {f"{name}_location": location, f"{name}_support_fraction": float(rng.uniform(0.0, 0.15))}
+    if name == "pad_defect":
+        return {"pad_defect_location": int(rng.integers(0, 2)),
+                "pad_defect_stiffness_fraction": float(np.exp(rng.uniform(np.log(1e-3), np.log(0.1))))}
+    if name == "pad_scatter":
+        from track_dyn_ros.model.effects import SCATTER_PADS, scatter_parameter
+        # lognormal scatter, sigma_ln 0.4, of the resolved pads (every draw clearly scattered)
+        z = rng.normal(0.0, 1.0, len(SCATTER_PADS))
+        z = z / np.sqrt(np.mean(z ** 2))
+        return {scatter_parameter(k): float(np.exp(0.4 * v)) for k, v in zip(SCATTER_PADS, z)}
+    if name == "pad_extent":
+        return {"pad_extent_m": float(rng.uniform(0.15, 0.25))}
+    if name == "ballast_gradient":
+        sign = 1.0 if rng.random() < 0.5 else -1.0
+        return {"ballast_gradient_per_m": float(sign * rng.uniform(0.03, 0.06))}
     if name == "irregular_spacing":
         factor = rng.uniform(0.7, 0.85) if rng.random() < 0.5 else rng.uniform(1.15, 1.3)
         return {"test_bay_length_factor": float(factor)}

@@ -22,7 +22,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from track_dyn_ros.inverse.labels import ResidualLabel
-from track_dyn_ros.model.effects import EFFECTS
+from track_dyn_ros.model.effects import EFFECTS, describe_finding
 from track_dyn_ros.model.spec import ModelSpec
 
 #: The baseline of the workflow: the simplest model in the paper's family.
@@ -179,10 +179,21 @@ class DiscrepancyReport:
     final: CandidateFit
     iterations: list[DiscrepancyIteration] = field(default_factory=list)
     elapsed_s: float = 0.0
+    spacing_m: float | None = None
 
     @property
     def effects_named(self) -> tuple[str, ...]:
         return tuple(it.chosen for it in self.iterations if it.chosen)
+
+    @property
+    def faults_named(self) -> tuple[str, ...]:
+        """The named effects that are faults of the track (the others are model physics)."""
+        return tuple(n for n in self.effects_named if EFFECTS[n].is_fault)
+
+    @property
+    def findings(self) -> list[str]:
+        """Per named effect, what it says of the track (fault and location, or model physics)."""
+        return [describe_finding(n, self.final.values, self.spacing_m) for n in self.effects_named]
 
     @property
     def misfit_before_db(self) -> float:
@@ -198,7 +209,8 @@ class DiscrepancyReport:
                     "values": s.values, "misfit_db": s.misfit_db, "chi2": s.chi2,
                     "n_residuals": s.n_residuals, "n_parameters": s.n_parameters, "bic": s.bic}
         return {
-            "effects_named": list(self.effects_named),
+            "effects_named": list(self.effects_named), "faults_named": list(self.faults_named),
+            "findings": self.findings,
             "misfit_before_db": self.misfit_before_db, "misfit_after_db": self.misfit_after_db,
             "baseline": fit(self.baseline), "final": fit(self.final),
             "iterations": [{"candidates": [asdict(c) for c in it.candidates], "chosen": it.chosen,
@@ -225,6 +237,8 @@ class DiscrepancyReport:
         lines.append(f"final: {self.final.config.describe()}, misfit {self.misfit_after_db:.2f} dB")
         if self.effects_named:
             lines.append("effects named: " + ", ".join(self.effects_named))
+            for finding in self.findings:
+                lines.append(f"  {finding}")
             for name in self.effects_named:
                 lines.append(f"  {name}: {EFFECTS[name].description}")
         else:
@@ -312,7 +326,8 @@ def diagnose(fitter: Fitter, *, directions: Sequence[str], baseline: ModelSpec =
     names = list(EFFECTS) if catalogue is None else list(catalogue)
     say(f"fitting the baseline ({baseline.describe()})")
     current = fitter(baseline, None)
-    report = DiscrepancyReport(baseline=current, final=current)
+    report = DiscrepancyReport(baseline=current, final=current,
+                               spacing_m=getattr(getattr(fitter, "base", None), "sleeper_spacing", None))
     for _ in range(max_iterations):
         if current.consistent_with_noise():
             report.iterations.append(DiscrepancyIteration(current, [], None,

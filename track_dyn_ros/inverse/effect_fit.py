@@ -68,13 +68,22 @@ class EffectFitter:
                 labels += [ResidualLabel(d, "mobility", float(f)) for f in s.frequency_hz[mask]]
         self.measured = np.concatenate(measured)
         self.labels = tuple(labels)
-        self.sigma = self._objective(ModelSpec.baseline(), self._space(ModelSpec.baseline(), {})).sigma
+        self.sigma = self._objective(ModelSpec.baseline(), self._space(ModelSpec.baseline(), {}), {}).sigma
 
     # ------------------------------------------------------------------ evaluation
-    def _forward(self, spec: ModelSpec, d: str) -> DirectionForward:
-        key = (spec.without_effects(), spec.effects, d)
+    @staticmethod
+    def _locations(spec: ModelSpec, values: Mapping[str, float]) -> dict[str, float]:
+        """The spec's integer (location) parameters, from ``values`` where given: they are not
+        fitted continuously but chosen by the start search, and fixed in the forward model."""
+        current = spec.values()
+        return {p.name: float(round(values.get(p.name, current[p.name])))
+                for p in spec.extra_parameters() if p.integer}
+
+    def _forward(self, spec: ModelSpec, d: str, locations: Mapping[str, float]) -> DirectionForward:
+        key = (spec.without_effects(), spec.effects, d, tuple(sorted(locations.items())))
         if key not in self._forwards:
-            self._forwards[key] = DirectionForward(self.base, d, replace(spec, effect_values=()), self.sets[d])
+            self._forwards[key] = DirectionForward(self.base, d, replace(spec, effect_values=dict(locations)),
+                                                   self.sets[d])
         return self._forwards[key]
 
     def _space(self, spec: ModelSpec, start: Mapping[str, float]) -> ParameterSpace:
@@ -82,42 +91,60 @@ class EffectFitter:
         for n in self.free:
             low, high = DEFAULT_BOUNDS[n]
             track_start[n] = float(np.clip(start.get(n, getattr(self.base, n)), low * 1.001, high / 1.001))
-        extras = spec.extra_parameters()
+        extras = [p for p in spec.extra_parameters() if not p.integer]
         return ParameterSpace.build(self.free, {**start, **track_start}, extras=extras)
 
-    def _objective(self, spec: ModelSpec, space: ParameterSpace) -> Objective:
-        forwards = {d: self._forward(spec, d) for d in self.directions}
+    def _objective(self, spec: ModelSpec, space: ParameterSpace, locations: Mapping[str, float]) -> Objective:
+        forwards = {d: self._forward(spec, d, locations) for d in self.directions}
         return Objective(space, self.base, forwards, self.weights, step=1e-3)
 
     def predict(self, spec: ModelSpec, values: Mapping[str, float]) -> np.ndarray:
         """Model values (10 log10 decay per band, 20 log10 |Y| per line) in the order of ``labels``."""
         space = self._space(spec, values)          # x = 0 is ``values`` itself
-        return self._objective(spec, space).raw(np.zeros(space.size)) + self.measured
+        return self._objective(spec, space, self._locations(spec, values)).raw(np.zeros(space.size)) + self.measured
+
+    def _cost(self, spec: ModelSpec, values: Mapping[str, float]) -> float:
+        r = (self.predict(spec, values) - self.measured) / self.sigma
+        return float(np.sum(np.where(np.isfinite(r), r, 1e3) ** 2))
 
     # ------------------------------------------------------------------ fitting
     def _grid_start(self, spec: ModelSpec, start: Mapping[str, float]) -> dict[str, float]:
-        """Start values of the effects' extra parameters: the best point of a coarse grid over
-        their bounds (track parameters held at ``start``), since responses such as a moved
-        pinned-pinned resonance are far from linear in them."""
-        extras = spec.extra_parameters()
-        axes = [np.linspace(p.lower, p.upper, 5 if len(extras) == 1 else 3) for p in extras]
-        best, best_cost = {}, np.inf
-        for point in np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, len(extras)):
-            trial = {p.name: float(v) for p, v in zip(extras, point)}
-            r = (self.predict(spec, {**start, **trial}) - self.measured) / self.sigma
-            cost = float(np.sum(np.where(np.isfinite(r), r, 1e3) ** 2))
-            if cost < best_cost:
-                best, best_cost = trial, cost
-        return best
+        """Start values of the effects' extra parameters not given in ``start``: effect by effect,
+        the best point of a coarse grid over its parameters' bounds (every sleeper for a location;
+        track parameters and the other effects held), since responses such as a moved
+        pinned-pinned resonance or a reflection from a voided sleeper are far from linear in them."""
+        from track_dyn_ros.model.effects import effect
+        chosen = {p.name: start.get(p.name, p.start) for p in spec.extra_parameters()}
+        for name in spec.effects:
+            params = [p for p in effect(name).parameters if p.name not in start]
+            if not params:
+                continue
+            continuous = sum(1 for p in params if not p.integer)
+            points = 5 if continuous == 1 else 3
+            axes = [p.grid(points) for p in params]
+            best, best_cost = None, np.inf
+            for point in np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, len(params)):
+                trial = {**chosen, **{p.name: float(v) for p, v in zip(params, point)}}
+                try:
+                    cost = self._cost(spec, {**start, **trial})
+                except ValueError:             # e.g. a location outside the modelled sleepers
+                    continue
+                if cost < best_cost:
+                    best, best_cost = trial, cost
+            if best is not None:
+                chosen = best
+        return {k: v for k, v in chosen.items() if k not in start}
 
     def __call__(self, spec: ModelSpec, start: Mapping[str, float] | None = None, *,
                  max_evaluations: int | None = None) -> CandidateFit:
         start = dict(start or {})
         if spec.extra_parameters():
             start.update(self._grid_start(spec, start))
+        locations = self._locations(spec, start)
         space = self._space(spec, start)
-        objective = self._objective(spec, space)
+        objective = self._objective(spec, space, locations)
         result = solve(objective, np.zeros(space.size), max_evaluations=max_evaluations or self.max_evaluations,
                        xtol=1e-4, se_tolerance=0.05)
-        return CandidateFit(config=spec, values=space.as_dict(result.x), residual_db=objective.raw(result.x),
-                            noise_db=objective.sigma, labels=self.labels, n_parameters=space.size)
+        return CandidateFit(config=spec, values={**space.as_dict(result.x), **locations},
+                            residual_db=objective.raw(result.x), noise_db=objective.sigma, labels=self.labels,
+                            n_parameters=space.size + len(locations))

@@ -165,8 +165,7 @@ class ModelSpec:
         model = template.with_supports(self.supports(template, params))
         if self.effects:
             current = {**self.values(), **dict(values or {})}
-            for name in self.effects:
-                e = effect(name)
+            for e in sorted((effect(name) for name in self.effects), key=lambda e: e.order):
                 if e.modify is not None:
                     model = e.modify(model, params, current)
         return model

@@ -1,0 +1,220 @@
+"""Scoring the discrepancy workflow and the estimation on the independent data (rolland FDM cases,
+tests/data/fdm_*.npz; issue 12 item 6).
+
+This is the independent data family: the truth comes from the case files only (per-support
+values written by tools/rolland/make_fdm_cases.py), the noise from
+:func:`track_dyn_ros.io.independent.independent_measurement_sets`, and nothing here is set per
+case: every case is diagnosed with the same closest variant, rules and thresholds. The own-model
+family (tests/helpers/proof_harness.py) is kept apart.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from track_dyn_ros.inverse.discrepancy import DiscrepancyReport, diagnose
+from track_dyn_ros.inverse.effect_fit import EffectFitter
+from track_dyn_ros.io.independent import (
+    EXCITATIONS,
+    IndependentCase,
+    detectability,
+    independent_measurement_sets,
+    load_independent_case,
+)
+from track_dyn_ros.model.effects import EFFECTS, VISCOUS_PAD_REFERENCE_HZ
+from track_dyn_ros.model.parameters import TrackParameters, parameters_for_track
+from track_dyn_ros.model.spec import ModelSpec
+
+DATA = Path(__file__).resolve().parents[1] / "data"
+
+#: The variant closest to the simulator's physics: Timoshenko beam rail, rigid mass sleepers, one
+#: pad spring, viscous pad damping (the simulator's pads are viscous). 61 sleepers, the workflow's.
+CLOSEST = ModelSpec.baseline(n_sleepers=61).with_effect("viscous_pad")
+#: Effects that describe how the simulator differs from the baseline, not a fault of the track:
+#: they may be named on any case (the report labels them as physics, not faults).
+SIMULATOR_DIFFERENCES = ("viscous_pad", "pad_extent")
+#: The fault each case kind must be diagnosed as (None: no fault).
+EXPECTED_FAULTS = {
+    "uniform": None,
+    "hanging": ("hanging_sleeper", "second_hanging_sleeper"),
+    "pad": ("pad_defect",),
+    "pad_scatter": ("pad_scatter",),
+    "spacing": ("irregular_spacing",),
+    "ballast_gradient": ("ballast_gradient",),
+}
+#: Thresholds of the acceptance (issue 12 item 6).
+DETECTABLE, UNDETECTABLE = 10.0, 3.0
+
+#: Mid-span and above-sleeper runs, both used (everything the bag would hold).
+SEEDS = (11, 12, 13)
+
+
+def case_path(name: str) -> Path:
+    return DATA / f"fdm_{name}.npz"
+
+
+def available_cases() -> list[str]:
+    return sorted(p.stem[len("fdm_"):] for p in DATA.glob("fdm_*.npz"))
+
+
+@lru_cache(maxsize=None)
+def load_case(name: str) -> IndependentCase:
+    return load_independent_case(case_path(name))
+
+
+def twin_of(case: IndependentCase) -> str:
+    return str(case.meta.get("uniform_twin") or case.name)
+
+
+def base_parameters(case: IndependentCase) -> TrackParameters:
+    """The preset of the case's track (what a user would give: the track it is like)."""
+    return parameters_for_track([], f"track_{case.track.lower()}")[0]
+
+
+def fitter_for(case: IndependentCase, seed: int) -> EffectFitter:
+    sets = independent_measurement_sets(case, seed=seed)
+    return EffectFitter([sets[e] for e in EXCITATIONS], base_parameters(case))
+
+
+# ------------------------------------------------------------------------------ truth
+def truth_at_force(case: IndependentCase) -> dict[str, float]:
+    """The case's pad and ballast truth in the estimable parameters' units at the force: the
+    median per-support value near the force (supports -10 ... +10) for pads and ballast (the
+    value at support 0 for a gradient), ballast per unit length (N/m^2, N s/m^2: the half-sleeper
+    value over half the sleeper length), and the pad loss factor of a viscous pad at the
+    reference frequency of the viscous-pad effect."""
+    near = np.abs(case.support_index) <= 10
+    nominal = case.meta["nominal"]
+    length = 2.0 * nominal["ballast_stiffness"] / nominal["ballast_stiffness_per_length"]
+    if case.kind == "ballast_gradient":
+        at = case.support_index == 0
+        kb, cb = float(case.ballast_stiffness[at][0]), float(case.ballast_damping[at][0])
+    else:
+        kb, cb = float(np.median(case.ballast_stiffness[near])), float(np.median(case.ballast_damping[near]))
+    kp = float(np.median(case.pad_stiffness[near]))
+    cp = float(np.median(case.pad_damping[near]))
+    return {"pad_stiffness_vertical": kp,
+            "pad_loss_factor_vertical": 2 * math.pi * VISCOUS_PAD_REFERENCE_HZ * cp / kp,
+            "ballast_stiffness_vertical": kb / (length / 2), "ballast_damping_vertical": cb / (length / 2)}
+
+
+def fault_sleepers(case: IndependentCase) -> list[int]:
+    """Support indices where the case departs from its twin by a located fault."""
+    return [int(k) for k in case.meta.get("defect_supports", [])]
+
+
+# ------------------------------------------------------------------------------ scoring
+@dataclass
+class CaseScore:
+    name: str
+    kind: str
+    seed: int
+    detectability: float
+    named: tuple[str, ...]
+    faults_named: tuple[str, ...]
+    locations: dict[str, float]
+    right_kind: bool
+    located: bool | None
+    false_positive: bool
+    gap_case_db: float
+    gap_twin_db: float
+    gap_before_db: float
+    estimates: dict[str, float]
+    truth: dict[str, float]
+    consistent: bool
+    conclusion: str
+    elapsed_s: float
+    report: DiscrepancyReport | None = field(default=None, repr=False)
+
+    @property
+    def detectable(self) -> bool:
+        return self.detectability >= DETECTABLE
+
+    @property
+    def undetectable(self) -> bool:
+        return self.detectability < UNDETECTABLE
+
+    def relative_error(self, name: str) -> float:
+        return self.estimates[name] / self.truth[name] - 1.0
+
+
+def model_form_floor_db(twin: IndependentCase, seed: int) -> float:
+    """The model-form floor of the closest variant on the uniform twin's noisy data: the RMS
+    residual beyond the noise, s_mf^2 = max(0, mean(r^2) - mean(s_noise^2)), of the mobility lines."""
+    fitter = fitter_for(twin, seed)
+    fit = fitter(CLOSEST, None)
+    lines = np.array([lab.quantity == "mobility" for lab in fit.labels])
+    r2 = float(np.mean(fit.residual_db[lines] ** 2))
+    s2 = float(np.mean(fit.noise_db[lines] ** 2))
+    return math.sqrt(max(0.0, r2 - s2))
+
+
+def case_detectability(case: IndependentCase, seed: int) -> float:
+    twin = load_case(twin_of(case))
+    if twin.name == case.name:
+        return 0.0
+    return detectability(case, twin, model_form_floor_db=model_form_floor_db(twin, seed))
+
+
+def _gap(fitter: EffectFitter, fit, truth_db: np.ndarray) -> float:
+    return float(np.sqrt(np.mean((fitter.predict(fit.config, fit.values) - truth_db) ** 2)))
+
+
+def noise_free_prediction(case: IndependentCase, fitter: EffectFitter) -> np.ndarray:
+    """The case's noise-free data on the fitter's bands and lines (the truth the gap is taken to)."""
+    exact = independent_measurement_sets(case, seed=0, acceleration_noise=0.0, variability_db=0.0)
+    clean = EffectFitter([exact[e] for e in EXCITATIONS], fitter.base)
+    if clean.labels != fitter.labels:
+        raise AssertionError("the noise-free data do not reduce to the same bands and lines")
+    return clean.measured
+
+
+def score_case(name: str, seed: int = SEEDS[0], *, keep_report: bool = False) -> CaseScore:
+    """Diagnose one case from the closest variant and score it."""
+    import time
+    t0 = time.perf_counter()
+    case = load_case(name)
+    fitter = fitter_for(case, seed)
+    report = diagnose(fitter, directions=fitter.directions, baseline=CLOSEST)
+    elapsed = time.perf_counter() - t0
+    named = report.effects_named
+    faults = tuple(n for n in named if EFFECTS[n].is_fault)
+    expected = EXPECTED_FAULTS[case.kind]
+    right = (not faults) if expected is None else (bool(faults) and faults[0] in expected
+                                                   and all(f in expected for f in faults))
+    values = report.final.values
+    locations = {k: v for k, v in values.items() if k.endswith("_location")}
+    truth_faults = fault_sleepers(case)
+    located = None
+    if expected is not None and truth_faults and locations:
+        located = all(any(abs(loc - t) <= 1 for t in truth_faults) for loc in locations.values())
+    twin = load_case(twin_of(case))
+    truth_db = noise_free_prediction(case, fitter)
+    gap_case = _gap(fitter, report.final, truth_db)
+    gap_before = _gap(fitter, report.baseline, truth_db)
+    if twin.name == case.name:
+        gap_twin = gap_case
+    else:
+        twin_fitter = fitter_for(twin, seed)
+        twin_fit = twin_fitter(CLOSEST, None)
+        gap_twin = _gap(twin_fitter, twin_fit, noise_free_prediction(twin, twin_fitter))
+    estimates = {k: v for k, v in values.items() if k in fitter.free}
+    return CaseScore(
+        name=name, kind=case.kind, seed=seed, detectability=case_detectability(case, seed), named=named,
+        faults_named=faults, locations=locations, right_kind=right, located=located,
+        false_positive=bool(faults) and not right, gap_case_db=gap_case, gap_twin_db=gap_twin,
+        gap_before_db=gap_before, estimates=estimates, truth=truth_at_force(case),
+        consistent=report.consistent, conclusion=report.conclusion, elapsed_s=elapsed,
+        report=report if keep_report else None)
+
+
+def attributable_gap_shrink(score: CaseScore) -> float:
+    """Fraction by which the defect-attributable gap RMS(fit - truth) - RMS(twin fit - twin truth)
+    shrinks from the baseline to the final model (1: all of it)."""
+    before = score.gap_before_db - score.gap_twin_db
+    after = score.gap_case_db - score.gap_twin_db
+    return float("nan") if before <= 0 else 1.0 - after / before
