@@ -218,3 +218,45 @@ def attributable_gap_shrink(score: CaseScore) -> float:
     before = score.gap_before_db - score.gap_twin_db
     after = score.gap_case_db - score.gap_twin_db
     return float("nan") if before <= 0 else 1.0 - after / before
+
+
+# ------------------------------------------------------------------------------ coverage (item 2)
+#: The estimation's variant for the coverage score: the closest variant with the pad's extent
+#: along the rail at the pads' known length (0.15 m, a dimension of the pad, not fitted).
+COVERAGE_SPEC = CLOSEST.with_effect("pad_extent").with_values({"pad_extent_m": 0.15})
+#: The parameters scored (vertical runs only: the simulator's data are vertical).
+SCORED = ("pad_stiffness_vertical", "pad_loss_factor_vertical", "ballast_stiffness_vertical",
+          "ballast_damping_vertical")
+
+
+@dataclass
+class IntervalScore:
+    case: str
+    seed: int
+    run: str
+    parameter: str
+    value: float
+    low: float
+    high: float
+    truth: float
+    status: str
+
+    @property
+    def covered(self) -> bool:
+        return self.low <= self.truth <= self.high
+
+
+def coverage_fits(name: str, seed: int, *, model: ModelSpec = COVERAGE_SPEC) -> list[IntervalScore]:
+    """``track-dyn fit``'s estimation (:func:`fit_track`) on each run of a case as its own set,
+    with the 95 % intervals of the scored parameters against the truth."""
+    from track_dyn_ros.inverse.fit import fit_track
+    case = load_case(name)
+    truth = truth_at_force(case)
+    sets = independent_measurement_sets(case, seed=seed)
+    out = []
+    for run in EXCITATIONS:
+        estimate = fit_track([sets[run]], base_parameters(case), model=model)
+        for p in SCORED:
+            e = estimate.parameters[p]
+            out.append(IntervalScore(name, seed, run, p, e.value, *e.interval_95, truth[p], estimate.status))
+    return out
