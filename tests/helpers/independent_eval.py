@@ -173,6 +173,16 @@ def noise_free_prediction(case: IndependentCase, fitter: EffectFitter) -> np.nda
     return clean.measured
 
 
+@lru_cache(maxsize=None)
+def twin_gap_db(twin: str, seed: int) -> float:
+    """RMS(fit - truth) of the workflow's final model on the uniform twin: what the same workflow
+    leaves on a track without the defect (the model-form part of a defect case's gap)."""
+    case = load_case(twin)
+    fitter = fitter_for(case, seed)
+    report = diagnose(fitter, directions=fitter.directions, baseline=CLOSEST)
+    return _gap(fitter, report.final, noise_free_prediction(case, fitter))
+
+
 def score_case(name: str, seed: int = SEEDS[0], *, keep_report: bool = False) -> CaseScore:
     """Diagnose one case from the closest variant and score it."""
     import time
@@ -196,12 +206,7 @@ def score_case(name: str, seed: int = SEEDS[0], *, keep_report: bool = False) ->
     truth_db = noise_free_prediction(case, fitter)
     gap_case = _gap(fitter, report.final, truth_db)
     gap_before = _gap(fitter, report.baseline, truth_db)
-    if twin.name == case.name:
-        gap_twin = gap_case
-    else:
-        twin_fitter = fitter_for(twin, seed)
-        twin_fit = twin_fitter(CLOSEST, None)
-        gap_twin = _gap(twin_fitter, twin_fit, noise_free_prediction(twin, twin_fitter))
+    gap_twin = gap_case if twin.name == case.name else twin_gap_db(twin.name, seed)
     estimates = {k: v for k, v in values.items() if k in fitter.free}
     return CaseScore(
         name=name, kind=case.kind, seed=seed, detectability=case_detectability(case, seed), named=named,

@@ -119,20 +119,22 @@ class EffectFitter:
             params = [p for p in effect(name).parameters if p.name not in start]
             if not params:
                 continue
-            continuous = sum(1 for p in params if not p.integer)
-            points = 5 if continuous == 1 else 3
-            axes = [p.grid(points) for p in params]
-            best, best_cost = None, np.inf
-            for point in np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, len(params)):
-                trial = {**chosen, **{p.name: float(v) for p, v in zip(params, point)}}
-                try:
-                    cost = self._cost(spec, {**start, **trial})
-                except ValueError:             # e.g. a location outside the modelled sleepers
-                    continue
-                if cost < best_cost:
-                    best, best_cost = trial, cost
-            if best is not None:
-                chosen = best
+            # a joint grid for one or two parameters (5 points alone, 3 beside a location); many
+            # (e.g. the resolved pads of a scatter) one coordinate at a time, the others held
+            points = 5 if len(params) == 1 else 3
+            for block in ([params] if len(params) <= 2 else [[p] for p in params]):
+                axes = [p.grid(points) for p in block]
+                best, best_cost = None, np.inf
+                for point in np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, len(block)):
+                    trial = {**chosen, **{p.name: float(v) for p, v in zip(block, point)}}
+                    try:
+                        cost = self._cost(spec, {**start, **trial})
+                    except ValueError:             # e.g. a location outside the modelled sleepers
+                        continue
+                    if cost < best_cost:
+                        best, best_cost = trial, cost
+                if best is not None:
+                    chosen = best
         return {k: v for k, v in chosen.items() if k not in start}
 
     def __call__(self, spec: ModelSpec, start: Mapping[str, float] | None = None, *,

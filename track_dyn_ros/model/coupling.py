@@ -31,6 +31,27 @@ from track_dyn_ros.model.waveguide import FreeRailWaves
 NEGLIGIBLE_DECAY = 35.0
 #: Frequencies are split into this many blocks solved in parallel threads (numpy releases the GIL).
 THREADS = max(1, min(4, os.cpu_count() or 1))
+#: Below this much work (frequencies x supports x waves) one thread is faster than handing blocks
+#: to others (a beam rail's few waves: the hand-over costs more than the solve on a busy machine).
+MIN_PARALLEL_WORK = 200_000
+
+_POOL: ThreadPoolExecutor | None = None
+
+
+def _pool(workers: int) -> ThreadPoolExecutor:
+    """One long-lived pool (starting threads per solve cost more than small solves themselves)."""
+    global _POOL
+    if _POOL is None or _POOL._max_workers < workers:
+        _POOL = ThreadPoolExecutor(max(workers, THREADS), thread_name_prefix="coupling")
+    return _POOL
+
+
+def _forget_pool() -> None:
+    global _POOL
+    _POOL = None                  # a forked child has none of the parent's threads
+
+
+os.register_at_fork(after_in_child=_forget_pool)
 
 
 def _check_even(parity: np.ndarray, vectors: np.ndarray, what: str) -> None:
@@ -98,6 +119,8 @@ def solve_coupled(waves: FreeRailWaves, *, support_x, connection_vectors, connec
     nf = kappa.shape[0]
 
     threads = THREADS if threads is None else max(1, int(threads))
+    if nf * max(len(support_x), 1) * kappa.shape[1] < MIN_PARALLEL_WORK:
+        threads = 1
     blocks = np.array_split(np.arange(nf), min(threads, nf))
 
     def run(idx):
@@ -107,8 +130,7 @@ def solve_coupled(waves: FreeRailWaves, *, support_x, connection_vectors, connec
 
     if len(blocks) == 1:
         return run(blocks[0])
-    with ThreadPoolExecutor(len(blocks)) as pool:
-        parts = list(pool.map(run, blocks))
+    parts = list(_pool(len(blocks)).map(run, blocks))
     return np.concatenate(parts, axis=0)
 
 

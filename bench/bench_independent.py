@@ -1,0 +1,96 @@
+"""The discrepancy workflow scored on the independent data (rolland FDM cases, tests/data/fdm_*.npz;
+issue 12 item 6): every case diagnosed from the closest variant (beam rail, mass sleepers, viscous
+pad), with its detectability D, what was named, where, the defect-attributable gap and the pad and
+ballast estimates. Writes a markdown table (for bench/RESULTS.md) and a JSON file.
+
+    .venv/bin/python bench/bench_independent.py [--cases A_uniform ...] [--seeds 11] [--workers 2] \
+        [--out out/bench_independent]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+from helpers.independent_eval import (  # noqa: E402
+    DETECTABLE,
+    UNDETECTABLE,
+    attributable_gap_shrink,
+    available_cases,
+    score_case,
+)
+
+
+def _single_thread():
+    import track_dyn_ros.model.coupling as coupling
+    coupling.THREADS = 1
+
+
+def _score(args):
+    name, seed = args
+    t0 = time.process_time()
+    score = score_case(name, seed)
+    return score, time.process_time() - t0
+
+
+def verdict(s) -> str:
+    if s.kind == "uniform":
+        return "pass" if not s.faults_named else "FALSE POSITIVE"
+    if s.detectability < UNDETECTABLE:
+        return "pass" if not s.faults_named else "FALSE POSITIVE"
+    if s.detectability < DETECTABLE:
+        return "not scored (3 <= D < 10)"
+    ok = s.right_kind and s.located is not False
+    return "pass" if ok else "FAIL"
+
+
+def table(results) -> str:
+    rows = ["| case | seed | D | named | where | verdict | gap base → final (twin) dB | shrink | pad k | pad η₅₀₀ | ballast k | ballast c | CPU s |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for s, cpu in results:
+        err = {k: f"{100 * s.relative_error(k):+.0f} %" for k in s.estimates}
+        where = ", ".join(f"{int(v):+d}" for v in s.locations.values()) or "–"
+        shrink = attributable_gap_shrink(s)
+        rows.append(f"| {s.name} | {s.seed} | {s.detectability:.0f} | {', '.join(s.named) or '–'} | {where} | "
+                    f"{verdict(s)} | {s.gap_before_db:.2f} → {s.gap_case_db:.2f} ({s.gap_twin_db:.2f}) | "
+                    f"{'–' if shrink != shrink else f'{100 * shrink:.0f} %'} | "
+                    f"{err.get('pad_stiffness_vertical', '–')} | {err.get('pad_loss_factor_vertical', '–')} | "
+                    f"{err.get('ballast_stiffness_vertical', '–')} | {err.get('ballast_damping_vertical', '–')} | "
+                    f"{cpu:.0f} |")
+    return "\n".join(rows)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cases", nargs="*", default=None, help="case names (default: every committed case)")
+    parser.add_argument("--seeds", nargs="*", type=int, default=[11])
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--out", type=Path, default=Path("out/bench_independent"))
+    args = parser.parse_args(argv)
+    cases = args.cases or available_cases()
+    jobs = [(c, s) for c in cases for s in args.seeds]
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(max(1, args.workers), initializer=_single_thread) as pool:
+        results = []
+        for score, cpu in pool.map(_score, jobs):
+            results.append((score, cpu))
+            print(f"[{time.perf_counter() - t0:6.0f} s] {score.name} seed {score.seed}: named {score.named} "
+                  f"({verdict(score)})", flush=True)
+    text = table(results)
+    print(text)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "table.md").write_text(text + "\n")
+    (args.out / "scores.json").write_text(json.dumps(
+        [{**asdict(s), "cpu_s": cpu, "verdict": verdict(s)} for s, cpu in results], indent=1, default=str))
+    print(f"wall {time.perf_counter() - t0:.0f} s; wrote {args.out}/table.md and scores.json")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
