@@ -30,8 +30,14 @@ from helpers.proof_harness import run_case_safely
 
 pytestmark = pytest.mark.slow
 
+#: Effects a single hammer test cannot see within their bounds: a ballast gradient (|g| <= 0.1/m,
+#: a factor 6 over 18 m) changes the data by <= 0.08 dB RMS once the baseline's local ballast is
+#: refitted (measured on the proof's draws), far below the noise: the waves of the bands where
+#: ballast matters have decayed before they reach the ballast that differs. The workflow must not
+#: name it; it is tested for that, not for being found.
+INVISIBLE = ("ballast_gradient",)
 #: Every effect that applies to the baseline alone (a second hanging sleeper needs a first: pairs).
-SINGLE = [(name,) for name in EFFECTS if EFFECTS[name].applies(BASELINE)]
+SINGLE = [(name,) for name in EFFECTS if EFFECTS[name].applies(BASELINE) and name not in INVISIBLE]
 PAIRS = [("flexible_sleeper", "pad_stiffening"), ("hanging_sleeper", "pad_stiffening"),
          ("cross_section_deformation", "hanging_sleeper"), ("flexible_sleeper", "irregular_spacing"),
          ("cross_section_deformation", "flexible_sleeper"), ("hanging_sleeper", "second_hanging_sleeper")]
@@ -46,6 +52,7 @@ def _single_thread():
 def outcomes():
     cases = [(h, 100 + k) for h in SINGLE for k in range(5)]
     cases += [((), 200 + k) for k in range(10)]
+    cases += [((name,), 400 + k) for name in INVISIBLE for k in range(3)]
     cases += [(pair, 300 + k) for k, pair in enumerate(PAIRS)]
     workers = min(2, os.cpu_count() or 1)
     with ProcessPoolExecutor(workers, initializer=_single_thread) as pool:
@@ -83,3 +90,12 @@ def test_two_hidden_effects_are_both_named_within_two_iterations(outcomes):
     assert len(draws) == len(PAIRS) == 6
     both = [r for r in draws if set(r.hidden) <= set(r.named[:2])]
     assert len(both) >= 4, [(r.hidden, r.named) for r in draws]
+
+
+@pytest.mark.parametrize("effect", INVISIBLE)
+def test_an_effect_the_data_cannot_see_is_not_named(outcomes, effect):
+    draws = [r for r in outcomes if r.hidden == (effect,)]
+    assert len(draws) == 3
+    for r in draws:
+        assert r.gap_before_db < 0.15, (r.seed, r.gap_before_db)      # invisible: the premise
+        assert effect not in r.named, (r.seed, r.named)

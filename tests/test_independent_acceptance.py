@@ -63,3 +63,18 @@ def test_pad_and_ballast_stiffness_within_ten_percent(scores, name):
     s = scores[name]
     for p in ("pad_stiffness_vertical", "ballast_stiffness_vertical"):
         assert abs(s.relative_error(p)) <= 0.10, (p, s.estimates[p], s.truth[p])
+
+
+def test_the_default_model_states_its_model_form_discrepancy():
+    """The default model (2.5D FE rail, flexible sleepers) is further from the simulator's physics
+    (rigid sleepers, spread viscous pads): its fit must say that its residuals exceed the noise
+    and that the intervals carry a model-form term - never "all free parameters identifiable"."""
+    from helpers.independent_eval import base_parameters, load_case
+    from track_dyn_ros.inverse.fit import fit_track
+    from track_dyn_ros.io.independent import independent_measurement_sets
+
+    case = load_case("A_uniform")
+    mset = independent_measurement_sets(case, seed=11)["midspan"]
+    estimate = fit_track([mset], base_parameters(case))
+    assert "intervals include a model-form term" in estimate.status, estimate.status
+    assert "all free parameters identifiable" not in estimate.status

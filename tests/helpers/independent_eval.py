@@ -21,7 +21,6 @@ from track_dyn_ros.inverse.effect_fit import EffectFitter
 from track_dyn_ros.io.independent import (
     EXCITATIONS,
     IndependentCase,
-    detectability,
     independent_measurement_sets,
     load_independent_case,
 )
@@ -142,22 +141,24 @@ class CaseScore:
         return self.estimates[name] / self.truth[name] - 1.0
 
 
-def model_form_floor_db(twin: IndependentCase, seed: int) -> float:
-    """The model-form floor of the closest variant on the uniform twin's noisy data: the RMS
-    residual beyond the noise, s_mf^2 = max(0, mean(r^2) - mean(s_noise^2)), of the mobility lines."""
-    fitter = fitter_for(twin, seed)
-    fit = fitter(CLOSEST, None)
-    lines = np.array([lab.quantity == "mobility" for lab in fit.labels])
-    r2 = float(np.mean(fit.residual_db[lines] ** 2))
-    s2 = float(np.mean(fit.noise_db[lines] ** 2))
-    return math.sqrt(max(0.0, r2 - s2))
+def twin_floor_db(twin: IndependentCase, seed: int) -> np.ndarray:
+    """Per residual of the workflow, the model-form floor of the closest variant on the uniform
+    twin's noisy data (per direction and quantity, :meth:`CandidateFit.model_form_floor_db`)."""
+    return fitter_for(twin, seed)(CLOSEST, None).model_form_floor_db()
 
 
 def case_detectability(case: IndependentCase, seed: int) -> float:
+    """D (issue 12 item 6) on what the workflow compares: the noise-free decay levels and point
+    mobility lines of the case minus its uniform twin's, whitened by the workflow's noise (random
+    error + floor) and the model-form floor the closest variant leaves on the twin:
+    D = sqrt(sum (L_case - L_twin)^2 / (sigma^2 + tau^2))."""
     twin = load_case(twin_of(case))
     if twin.name == case.name:
         return 0.0
-    return detectability(case, twin, model_form_floor_db=model_form_floor_db(twin, seed))
+    fitter = fitter_for(case, seed)
+    diff = noise_free_prediction(case, fitter) - noise_free_prediction(twin, fitter)
+    tau = twin_floor_db(twin, seed)
+    return float(np.sqrt(np.sum(diff ** 2 / (fitter.sigma ** 2 + tau ** 2))))
 
 
 def _gap(fitter: EffectFitter, fit, truth_db: np.ndarray) -> float:

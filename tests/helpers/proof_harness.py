@@ -27,16 +27,21 @@ TRACK_RANGES = {
 }
 
 
-def _draw_effect_values(name: str, rng: np.random.Generator) -> dict[str, float]:
+def _draw_effect_values(name: str, rng: np.random.Generator, previous: dict | None = None) -> dict[str, float]:
     """Realistic values of a hidden effect's parameters (clearly present, not extreme); located
-    faults near the force, where a hammer test sees a single support."""
+    faults near the force, where a hammer test sees a single support. ``previous``: the values
+    of the effects drawn before it."""
+    previous = previous or {}
     if name == "pad_stiffening":
         return {"pad_stiffening_exponent": float(rng.uniform(0.12, 0.3))}
-    if name in ("hanging_sleeper", "second_hanging_sleeper"):
-        # a sleeper near the excited bay hangs (0-15 % of the nominal support left); the second
-        # one of a pair is on the other side of the bay
-        location = int(rng.integers(-1, 3)) if name == "hanging_sleeper" else int(rng.integers(3, 5))
-        return {f"{name}_location": location, f"{name}_support_fraction": float(rng.uniform(0.0, 0.15))}
+    if name == "hanging_sleeper":
+        # a sleeper near the excited bay hangs (0-15 % of the nominal support left)
+        return {"hanging_sleeper_location": int(rng.integers(-1, 3)),
+                "hanging_sleeper_support_fraction": float(rng.uniform(0.0, 0.15))}
+    if name == "second_hanging_sleeper":
+        # of a pair, the second at the other sleeper of the excited bay (drawn after the first)
+        return {"second_hanging_sleeper_location": 1 if previous.get("hanging_sleeper_location") == 0 else 0,
+                "second_hanging_sleeper_support_fraction": float(rng.uniform(0.0, 0.15))}
     if name == "pad_defect":
         return {"pad_defect_location": int(rng.integers(0, 2)),
                 "pad_defect_stiffness_fraction": float(np.exp(rng.uniform(np.log(1e-3), np.log(0.1))))}
@@ -81,7 +86,7 @@ def draw_scenario(effects: Sequence[str], seed: int, *, preset: str = "track_a",
     extra: dict[str, float] = {}
     for name in effects:
         config = config.with_effect(name)
-        extra.update(_draw_effect_values(name, rng))
+        extra.update(_draw_effect_values(name, rng, extra))
     return Scenario(base.replace(**values), config, extra, scenario_direction(effects), seed)
 
 

@@ -121,9 +121,8 @@ class EffectFitter:
                 continue
             # a joint grid for one or two parameters (5 points alone, 3 beside a location); many
             # (e.g. the resolved pads of a scatter) one coordinate at a time, the others held
-            points = 5 if len(params) == 1 else 3
             for block in ([params] if len(params) <= 2 else [[p] for p in params]):
-                axes = [p.grid(points) for p in block]
+                axes = [p.grid(5 if len(block) == 1 else 3) for p in block]
                 best, best_cost = None, np.inf
                 for point in np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, len(block)):
                     trial = {**chosen, **{p.name: float(v) for p, v in zip(block, point)}}

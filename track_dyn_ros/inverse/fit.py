@@ -268,14 +268,28 @@ class Objective:
 
     # evaluation ---------------------------------------------------------------------------------
     def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, dict[str, list[Prediction]]]:
-        x = np.asarray(x, float)
-        key = x.tobytes()
-        hit = self._memo.get(key)
-        if hit is not None:
-            return hit
-        params = self.space.apply(self.base, x)
-        values = self.space.effect_values(x) or None
-        predictions = {d: fw.predict(params, values) for d, fw in self.forwards.items()}
+        return self.evaluate_many([x])[0]
+
+    def evaluate_many(self, xs: Sequence[np.ndarray]) -> list[tuple[np.ndarray, dict[str, list[Prediction]]]]:
+        """Raw residuals and predictions at several points (memoised); the new ones are solved
+        together, per direction in one coupled sweep where their geometry agrees."""
+        xs = [np.asarray(x, float) for x in xs]
+        found = {x.tobytes(): self._memo[x.tobytes()] for x in xs if x.tobytes() in self._memo}
+        new = list({x.tobytes(): x for x in xs if x.tobytes() not in found}.values())
+        if new:
+            trials = [(self.space.apply(self.base, x), self.space.effect_values(x) or None) for x in new]
+            per_direction = {d: fw.predict_many(trials) for d, fw in self.forwards.items()}
+            if len(self._memo) + len(new) > 4 * (self.space.size + 2):
+                self._memo.clear()
+            for t, x in enumerate(new):
+                predictions = {d: per_direction[d][t] for d in self.forwards}
+                found[x.tobytes()] = self._memo[x.tobytes()] = (self._raw_of(predictions), predictions)
+                self.n_calls += 1
+                if self.on_evaluation is not None:
+                    self.on_evaluation()
+        return [found[x.tobytes()] for x in xs]
+
+    def _raw_of(self, predictions: Mapping[str, list[Prediction]]) -> np.ndarray:
         parts = []
         for d, k, quantity, n in self.segments:
             s, p = self.forwards[d].sets[k], predictions[d][k]
@@ -287,13 +301,7 @@ class Objective:
         raw = np.concatenate(parts)
         if not np.all(np.isfinite(raw)):
             raw = np.where(np.isfinite(raw), raw, 1e3)    # keeps the optimiser away, never NaN
-        if len(self._memo) > 4 * (self.space.size + 2):
-            self._memo.clear()
-        self._memo[key] = (raw, predictions)
-        self.n_calls += 1
-        if self.on_evaluation is not None:
-            self.on_evaluation()
-        return raw, predictions
+        return raw
 
     def raw(self, x: np.ndarray) -> np.ndarray:
         r = self.evaluate(x)[0]
@@ -308,13 +316,18 @@ class Objective:
         hit = self._jac_memo.get(key)
         if hit is not None:
             return hit
-        r0 = self.evaluate(x)[0]
-        jac = np.empty((r0.size, x.size))
+        steps, points = [], [x]
         for j in range(x.size):
             h = self.step if x[j] + self.step <= self.space.x_upper[j] else -self.step
             xj = x.copy()
             xj[j] += h
-            jac[:, j] = (self.evaluate(xj)[0] - r0) / h
+            steps.append(h)
+            points.append(xj)
+        raws = [r for r, _ in self.evaluate_many(points)]          # one sweep for all the steps
+        r0 = raws[0]
+        jac = np.empty((r0.size, x.size))
+        for j, h in enumerate(steps):
+            jac[:, j] = (raws[j + 1] - r0) / h
         if len(self._jac_memo) > 8:
             self._jac_memo.clear()
         self._jac_memo[key] = jac

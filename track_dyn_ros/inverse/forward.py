@@ -182,31 +182,46 @@ class DirectionForward:
     def predict(self, params: TrackParameters, values: Mapping[str, float] | None = None) -> list[Prediction]:
         """Model values for every set (in the order of ``sets``) with the pads and ballast of
         ``params`` and the effects' parameter ``values`` (default: the spec's)."""
-        model = self.spec.build(self.template, params, values)
-        self.n_evaluations += 1
-        out: list[Prediction | None] = [None] * len(self.sets)
+        return self.predict_many([(params, values)])[0]
+
+    def predict_many(self, trials: Sequence[tuple[TrackParameters, Mapping[str, float] | None]]
+                     ) -> list[list[Prediction]]:
+        """:meth:`predict` for several (params, values) trials, e.g. the steps of a Jacobian: trials
+        on the same geometry (support positions, pad lines) are solved in one coupled sweep."""
+        models = [self.spec.build(self.template, p, v) for p, v in trials]
+        self.n_evaluations += len(models)
+        first_model = models[0]
+        batched = len(models) > 1 and all(
+            m.pad_lines == first_model.pad_lines and m.pad_line_spacing == first_model.pad_line_spacing
+            and np.array_equal(m.support_positions, first_model.support_positions) for m in models)
+        out: list[list[Prediction | None]] = [[None] * len(self.sets) for _ in models]
         for (members, exc, resp), band_f in zip(self._groups, self._band_grids):
             first = self.sets[members[0]]
             f = first.frequency_hz
             point = first.rail_point
             solve_f = f if band_f is None else np.union1d(f, band_f)
-            alpha_all = model.receptance(solve_f, excitation_x=exc, response_x=resp, excitation_point=point,
-                                         response_point=point)                   # (nf, R, E)
-            alpha = alpha_all if band_f is None else alpha_all[np.searchsorted(solve_f, f)]
-            for i in members:
-                s = self.sets[i]
-                xe = self.centre_x + s.excitation_offset_m
-                e = int(np.argmin(np.abs(exc - xe)))
-                rows = [int(np.argmin(np.abs(resp - (xe + o)))) for o in s.response_offsets_m]
-                receptance = alpha[:, rows, e].T                                  # (n_pos, nf)
-                mobility = 2j * np.pi * f * receptance[0]
-                if band_f is None:
-                    decay = model_decay_level_db(s, receptance * conversion_factor(f, Quantity.RECEPTANCE, s.quantity))
-                else:
-                    band_r = alpha_all[np.searchsorted(solve_f, band_f)][:, rows, e].T
-                    decay = model_decay_level_db(
-                        s, band_r * conversion_factor(band_f, Quantity.RECEPTANCE, s.quantity), band_f)
-                out[i] = Prediction(decay_level_db=decay,
-                                    mobility_level_db=DB_PER_NEPER_AMPLITUDE * np.log(np.abs(mobility)),
-                                    point_mobility=mobility, receptance=receptance)
+            where = dict(excitation_x=exc, response_x=resp, excitation_point=point, response_point=point)
+            if batched:
+                alphas = first_model.receptance_variants([m.supports for m in models], solve_f, **where)
+            else:
+                alphas = [m.receptance(solve_f, **where) for m in models]           # (nf, R, E) each
+            for t, alpha_all in enumerate(alphas):
+                alpha = alpha_all if band_f is None else alpha_all[np.searchsorted(solve_f, f)]
+                for i in members:
+                    out[t][i] = self._prediction(self.sets[i], f, alpha, alpha_all, solve_f, band_f, exc, resp)
         return out  # type: ignore[return-value]
+
+    def _prediction(self, s: PreparedSet, f, alpha, alpha_all, solve_f, band_f, exc, resp) -> Prediction:
+        xe = self.centre_x + s.excitation_offset_m
+        e = int(np.argmin(np.abs(exc - xe)))
+        rows = [int(np.argmin(np.abs(resp - (xe + o)))) for o in s.response_offsets_m]
+        receptance = alpha[:, rows, e].T                                  # (n_pos, nf)
+        mobility = 2j * np.pi * f * receptance[0]
+        if band_f is None:
+            decay = model_decay_level_db(s, receptance * conversion_factor(f, Quantity.RECEPTANCE, s.quantity))
+        else:
+            band_r = alpha_all[np.searchsorted(solve_f, band_f)][:, rows, e].T
+            decay = model_decay_level_db(s, band_r * conversion_factor(band_f, Quantity.RECEPTANCE, s.quantity),
+                                         band_f)
+        return Prediction(decay_level_db=decay, mobility_level_db=DB_PER_NEPER_AMPLITUDE * np.log(np.abs(mobility)),
+                          point_mobility=mobility, receptance=receptance)

@@ -156,20 +156,10 @@ class TrackModel:
         Force at ``excitation_x`` (m) on the rail head (default point and direction from the
         model's direction: centre of the head vertically, side of the head laterally), responses
         at ``response_x`` (m) at the same point and direction unless given."""
-        freqs = np.asarray(frequencies_hz, float)
-        ed = excitation_direction or self.direction
-        rd = response_direction or ed
-        f_vec = self.rail.excitation_vector(ed, excitation_point)
-        r_vec = self.rail.excitation_vector(rd, response_point)
-        exc_x = np.atleast_1d(np.asarray(excitation_x, float))
-        resp_x = np.atleast_1d(np.asarray(response_x, float))
-        conn, xi, _, _ = self._connections()
-        impedances, support_type = self._impedances(freqs)
-        out = solve_coupled(self.waves(freqs), support_x=self.support_positions,
-                            connection_vectors=conn, connection_offsets=xi,
-                            impedances=impedances, support_type=support_type,
-                            excitation_x=exc_x, excitation_vectors=np.column_stack([f_vec] * len(exc_x)),
-                            response_x=resp_x, response_vectors=np.column_stack([r_vec] * len(resp_x)))
+        out = self.receptance_variants([self.supports], frequencies_hz, excitation_x=excitation_x,
+                                       response_x=response_x, excitation_direction=excitation_direction,
+                                       response_direction=response_direction, excitation_point=excitation_point,
+                                       response_point=response_point)[0]
         return out[..., 0] if np.ndim(excitation_x) == 0 else out
 
     def evaluate(self, frequencies_hz=None, positions_in_spans=EN15461_POSITIONS_IN_SPANS
@@ -184,36 +174,51 @@ class TrackModel:
         """:meth:`evaluate` for several support lists on the same positions (e.g. the trial
         parameter sets of a finite-difference Jacobian), solved together in one sweep."""
         freqs = default_frequencies() if frequencies_hz is None else np.asarray(frequencies_hz, float)
+        xm, xs = self.mid_span_x(), self.above_sleeper_x()
+        positions = np.asarray(positions_in_spans, float) * self.sleeper_spacing
+        resp_x = np.concatenate([xm + positions, [xs]])
+        alphas = self.receptance_variants(support_sets, freqs, excitation_x=np.array([xm, xs]), response_x=resp_x)
+        iw = 2j * np.pi * freqs
+        return [TrackResponse(frequencies_hz=freqs, direction=self.direction, positions_m=positions,
+                              transfer_receptance=a[:, :-1, 0].T, point_mobility_mid_span=iw * a[:, 0, 0],
+                              point_mobility_above_sleeper=iw * a[:, -1, 1]) for a in alphas]
+
+    def receptance_variants(self, support_sets, frequencies_hz, *, excitation_x, response_x,
+                            excitation_direction: str | None = None, response_direction: str | None = None,
+                            excitation_point: str | None = None, response_point: str | None = None
+                            ) -> list[np.ndarray]:
+        """:meth:`receptance` (nf, R, E) for several support lists on this model's support positions
+        and pad layout, solved together in one sweep (the Python work of the sweep is shared)."""
+        freqs = np.asarray(frequencies_hz, float)
         variants = [self.with_supports(s) for s in support_sets]
+        ed = excitation_direction or self.direction
+        rd = response_direction or ed
         x = self.support_positions
         for v in variants:
             if len(v.supports) != len(x) or not np.array_equal(v.support_positions, x):
                 raise ValueError("support_sets: every variant must have the same support positions")
         per_variant = [v._impedances(freqs) for v in variants]
-        # combined support types: one per distinct tuple of the variants' types
-        combos = np.stack([st for _, st in per_variant], axis=1)          # (N, P)
-        unique, support_type = np.unique(combos, axis=0, return_inverse=True)
-        impedances = np.stack([np.concatenate([per_variant[p][0][c[p]] for p in range(len(variants))])
-                               for c in unique])                           # (T, P nf, m, m)
-        xm, xs = self.mid_span_x(), self.above_sleeper_x()
-        positions = np.asarray(positions_in_spans, float) * self.sleeper_spacing
-        f_vec = self.rail.excitation_vector(self.direction)
-        resp_x = np.concatenate([xm + positions, [xs]])
+        if len(x):
+            # combined support types: one per distinct tuple of the variants' types
+            combos = np.stack([st for _, st in per_variant], axis=1)          # (N, P)
+            unique, support_type = np.unique(combos, axis=0, return_inverse=True)
+            impedances = np.stack([np.concatenate([per_variant[p][0][c[p]] for p in range(len(variants))])
+                                   for c in unique])                           # (T, P nf, m, m)
+        else:
+            impedances = np.concatenate([imp for imp, _ in per_variant], axis=1)
+            support_type = np.zeros(0, int)
+        f_vec = self.rail.excitation_vector(ed, excitation_point)
+        r_vec = self.rail.excitation_vector(rd, response_point)
+        exc_x = np.atleast_1d(np.asarray(excitation_x, float))
+        resp_x = np.atleast_1d(np.asarray(response_x, float))
         conn, xi, _, _ = self._connections()
         alpha = solve_coupled(self.waves(freqs), support_x=x, connection_vectors=conn,
                               connection_offsets=xi, impedances=impedances,
-                              support_type=support_type.ravel(), excitation_x=np.array([xm, xs]),
-                              excitation_vectors=np.column_stack([f_vec, f_vec]), response_x=resp_x,
-                              response_vectors=np.column_stack([f_vec] * len(resp_x)))
-        iw = 2j * np.pi * freqs
-        out = []
-        for p in range(len(variants)):
-            a = alpha[p * len(freqs):(p + 1) * len(freqs)]
-            out.append(TrackResponse(frequencies_hz=freqs, direction=self.direction,
-                                     positions_m=positions, transfer_receptance=a[:, :-1, 0].T,
-                                     point_mobility_mid_span=iw * a[:, 0, 0],
-                                     point_mobility_above_sleeper=iw * a[:, -1, 1]))
-        return out
+                              support_type=support_type.ravel(), excitation_x=exc_x,
+                              excitation_vectors=np.column_stack([f_vec] * len(exc_x)), response_x=resp_x,
+                              response_vectors=np.column_stack([r_vec] * len(resp_x)))
+        nf = len(freqs)
+        return [alpha[p * nf:(p + 1) * nf] for p in range(len(variants))]
 
     def mid_span_x(self) -> float:
         """A mid-span position next to the centre of the supported length (m)."""
