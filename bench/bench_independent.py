@@ -12,7 +12,6 @@ import argparse
 import json
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict
 from pathlib import Path
 
@@ -23,20 +22,13 @@ from helpers.independent_eval import (  # noqa: E402
     UNDETECTABLE,
     attributable_gap_shrink,
     available_cases,
-    score_case,
+    score_cases,
 )
 
 
 def _single_thread():
     import track_dyn_ros.model.coupling as coupling
     coupling.THREADS = 1
-
-
-def _score(args):
-    name, seed = args
-    t0 = time.process_time()
-    score = score_case(name, seed)
-    return score, time.process_time() - t0
 
 
 def verdict(s) -> str:
@@ -53,7 +45,8 @@ def verdict(s) -> str:
 def table(results) -> str:
     rows = ["| case | seed | D | named | where | verdict | gap base → final (twin) dB | shrink | pad k | pad η₅₀₀ | ballast k | ballast c | CPU s |",
             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for s, cpu in results:
+    for s in results:
+        cpu = s.cpu_s
         err = {k: f"{100 * s.relative_error(k):+.0f} %" for k in s.estimates}
         where = ", ".join(f"{int(v):+d}" for v in s.locations.values()) or "–"
         shrink = attributable_gap_shrink(s)
@@ -74,20 +67,18 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, default=Path("out/bench_independent"))
     args = parser.parse_args(argv)
     cases = args.cases or available_cases()
-    jobs = [(c, s) for c in cases for s in args.seeds]
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(max(1, args.workers), initializer=_single_thread) as pool:
-        results = []
-        for score, cpu in pool.map(_score, jobs):
-            results.append((score, cpu))
-            print(f"[{time.perf_counter() - t0:6.0f} s] {score.name} seed {score.seed}: named {score.named} "
-                  f"({verdict(score)})", flush=True)
+
+    def report(score):
+        print(f"[{time.perf_counter() - t0:6.0f} s] {score.name} seed {score.seed}: named {score.named} "
+              f"({verdict(score)}, D {score.detectability:.1f}, {score.cpu_s:.0f} s CPU)", flush=True)
+    results = score_cases(cases, args.seeds, workers=args.workers, initializer=_single_thread, on_score=report)
     text = table(results)
     print(text)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "table.md").write_text(text + "\n")
     (args.out / "scores.json").write_text(json.dumps(
-        [{**asdict(s), "cpu_s": cpu, "verdict": verdict(s)} for s, cpu in results], indent=1, default=str))
+        [{**asdict(s), "verdict": verdict(s)} for s in results], indent=1, default=str))
     print(f"wall {time.perf_counter() - t0:.0f} s; wrote {args.out}/table.md and scores.json")
     return 0
 

@@ -10,7 +10,6 @@ a uniform track must have no fault named; the defect-attributable gap must shrin
 pad and ballast stiffness within 10 % of the truth at the force.
 """
 import os
-from concurrent.futures import ProcessPoolExecutor
 
 import pytest
 
@@ -18,7 +17,7 @@ from helpers.independent_eval import (
     DETECTABLE,
     attributable_gap_shrink,
     available_cases,
-    score_case,
+    score_cases,
 )
 
 pytestmark = pytest.mark.slow
@@ -36,8 +35,8 @@ def _single_thread():
 def scores():
     missing = [c for c in SUBSET if c not in available_cases()]
     assert not missing, f"CI subset cases not committed: {missing}"
-    with ProcessPoolExecutor(min(2, os.cpu_count() or 1), initializer=_single_thread) as pool:
-        results = dict(zip(SUBSET, pool.map(score_case, SUBSET)))
+    results = {s.name: s for s in score_cases(SUBSET, workers=min(2, os.cpu_count() or 1),
+                                                 initializer=_single_thread)}
     for s in results.values():
         print(f"{s.name}: D {s.detectability:.0f}, named {s.named}, locations {s.locations}, gap "
               f"{s.gap_before_db:.2f} -> {s.gap_case_db:.2f} dB (twin {s.gap_twin_db:.2f}), "

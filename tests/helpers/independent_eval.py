@@ -128,6 +128,7 @@ class CaseScore:
     conclusion: str
     elapsed_s: float
     report: DiscrepancyReport | None = field(default=None, repr=False)
+    cpu_s: float = float("nan")
 
     @property
     def detectable(self) -> bool:
@@ -184,8 +185,10 @@ def twin_gap_db(twin: str, seed: int) -> float:
     return _gap(fitter, report.final, noise_free_prediction(case, fitter))
 
 
-def score_case(name: str, seed: int = SEEDS[0], *, keep_report: bool = False) -> CaseScore:
-    """Diagnose one case from the closest variant and score it."""
+def score_case(name: str, seed: int = SEEDS[0], *, keep_report: bool = False,
+               twin_gap: float | None = None) -> CaseScore:
+    """Diagnose one case from the closest variant and score it. ``twin_gap``: the uniform twin's
+    final gap, if already known (the twin's own score's ``gap_case_db``), else it is computed."""
     import time
     t0 = time.perf_counter()
     case = load_case(name)
@@ -207,7 +210,10 @@ def score_case(name: str, seed: int = SEEDS[0], *, keep_report: bool = False) ->
     truth_db = noise_free_prediction(case, fitter)
     gap_case = _gap(fitter, report.final, truth_db)
     gap_before = _gap(fitter, report.baseline, truth_db)
-    gap_twin = gap_case if twin.name == case.name else twin_gap_db(twin.name, seed)
+    if twin.name == case.name:
+        gap_twin = gap_case
+    else:
+        gap_twin = twin_gap_db(twin.name, seed) if twin_gap is None else twin_gap
     estimates = {k: v for k, v in values.items() if k in fitter.free}
     return CaseScore(
         name=name, kind=case.kind, seed=seed, detectability=case_detectability(case, seed), named=named,
@@ -266,3 +272,34 @@ def coverage_fits(name: str, seed: int, *, model: ModelSpec = COVERAGE_SPEC) -> 
             e = estimate.parameters[p]
             out.append(IntervalScore(name, seed, run, p, e.value, *e.interval_95, truth[p], estimate.status))
     return out
+
+
+def score_cases(names, seeds=(SEEDS[0],), *, workers: int = 2, initializer=None, on_score=None) -> list[CaseScore]:
+    """Score several cases in ``workers`` processes: the uniform twins first, their final gaps
+    then given to the defect cases (so no twin is diagnosed twice)."""
+    from concurrent.futures import ProcessPoolExecutor
+    jobs = [(n, s) for n in names for s in seeds]
+    twins = {(twin_of(load_case(n)), s) for n, s in jobs}
+    first = [j for j in jobs if j in twins] + [t for t in sorted(twins) if t not in jobs]
+    done: dict[tuple[str, int], CaseScore] = {}
+    with ProcessPoolExecutor(max(1, workers), initializer=initializer) as pool:
+        for (n, s), score in zip(first, pool.map(_score_job, [(n, s, None) for n, s in first])):
+            done[(n, s)] = score
+            if on_score and (n, s) in jobs:
+                on_score(score)
+        rest = [(n, s) for n, s in jobs if (n, s) not in done]
+        args = [(n, s, done[(twin_of(load_case(n)), s)].gap_case_db) for n, s in rest]
+        for (n, s), score in zip(rest, pool.map(_score_job, args)):
+            done[(n, s)] = score
+            if on_score:
+                on_score(score)
+    return [done[j] for j in jobs]
+
+
+def _score_job(args) -> CaseScore:
+    import time
+    name, seed, twin_gap = args
+    t0 = time.process_time()
+    score = score_case(name, seed, twin_gap=twin_gap)
+    score.cpu_s = time.process_time() - t0
+    return score

@@ -57,17 +57,22 @@ class EffectFitter:
                                         decay_on_fit_lines=True))
         # the fixed noise model: random error plus the floor, the same for every specification
         self.weights = FitWeights(decay_extra_db=self.noise_floor_db, mobility_extra_db=self.noise_floor_db)
-        measured, labels = [], []
+        measured, labels, owner = [], [], []
+        order = {d: [i for i, m in enumerate(self.measurements) if m.direction.value == d] for d in self.directions}
         for d in self.directions:
-            for s in self.sets[d]:
+            for i, s in zip(order[d], self.sets[d]):
                 if s.n_bands:
                     measured.append(s.decay_level_db)
                     labels += [ResidualLabel(d, "decay", float(c)) for c in s.band_centres_hz]
+                    owner += [i] * s.n_bands
                 mask = s.mobility_mask
                 measured.append(s.mobility_level_db[mask])
                 labels += [ResidualLabel(d, "mobility", float(f)) for f in s.frequency_hz[mask]]
+                owner += [i] * int(np.count_nonzero(mask))
         self.measured = np.concatenate(measured)
         self.labels = tuple(labels)
+        #: the measurement set (index into ``measurements``) of each residual
+        self.residual_set = np.array(owner, int)
         self.sigma = self._objective(ModelSpec.baseline(), self._space(ModelSpec.baseline(), {}), {}).sigma
 
     # ------------------------------------------------------------------ evaluation
@@ -149,3 +154,21 @@ class EffectFitter:
         return CandidateFit(config=spec, values={**space.as_dict(result.x), **locations},
                             residual_db=objective.raw(result.x), noise_db=objective.sigma, labels=self.labels,
                             n_parameters=space.size + len(locations))
+
+    def held_out_misfits(self, spec: ModelSpec, values: Mapping[str, float]) -> np.ndarray | None:
+        """Cross-validation over the measurement sets: for each set k, ``spec`` fitted to the other
+        sets (from ``values``) and its RMS residual (dB) on set k, which that fit did not see.
+        None with a single set. An effect that only absorbs model-form error of the sets it was
+        fitted to does not lower the misfit of a held-out set; a fault of the track does."""
+        if len(self.measurements) < 2:
+            return None
+        out = []
+        for k in range(len(self.measurements)):
+            others = [m for i, m in enumerate(self.measurements) if i != k]
+            sub = EffectFitter(others, self.base, free=self.free, points_per_decade=self.points_per_decade,
+                               noise_floor_db=self.noise_floor_db, max_evaluations=self.max_evaluations)
+            fit = sub(spec, values)
+            held = self.residual_set == k
+            r = self.predict(spec, {**values, **fit.values})[held] - self.measured[held]
+            out.append(float(np.sqrt(np.mean(r ** 2))))
+        return np.array(out)

@@ -358,8 +358,10 @@ register_effect(Effect(
     name="ballast_gradient",
     description="A ballast-stiffness gradient along the track: ballast stiffness and damping "
                 "x exp(g x) from the force (the fitted ballast values are those at the force), "
-                "e.g. a transition or a wet spot; it changes the decay of the low-frequency waves "
-                "that reach far (40-400 Hz).",
+                "e.g. a transition or a wet spot. A single hammer test barely sees it: the waves of "
+                "the bands where ballast matters (40-400 Hz) decay before they reach the ballast "
+                "that differs, and the fitted local ballast absorbs the rest (<= 0.1 dB for "
+                "|g| <= 0.1/m on the project's own model).",
     directions=_BOTH, band_hz=(40.0, 400.0),
     parameters=(ExtraParameter("ballast_gradient_per_m", 0.0, -0.1, 0.1, unit="1/m"),),
     modify=_ballast_gradient, category="fault", order=-1))
