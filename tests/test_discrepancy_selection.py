@@ -125,3 +125,47 @@ def test_the_converged_refit_of_the_best_candidate_replaces_its_screening_score(
     assert report.effects_named == ("test_real_cause",)
     chosen = report.iterations[0].candidates[0]
     assert chosen.misfit_db == pytest.approx(0.1 * report.misfit_before_db, rel=1e-6)
+
+
+def test_an_effect_that_raises_the_misfit_of_one_set_is_not_named(two_effects):
+    """With several measurement sets, a candidate that lowers the joint misfit while raising one
+    set's (trading one test's misfit for another's) is refused; one that lowers every set's is named."""
+    class Fitter:
+        def __init__(self, every_set):
+            self.every_set = every_set
+
+        def __call__(self, config, start, max_evaluations=None):
+            scale = 0.15 if "test_real_cause" in config.effects else 1.0
+            return _fit(config, scale * MODEL_FORM)
+
+        def set_misfits(self, fit):
+            if "test_real_cause" not in fit.config.effects:
+                return np.array([1.5, 1.4])
+            return np.array([0.3, 0.4]) if self.every_set else np.array([0.3, 1.6])
+
+    refused = diagnose(Fitter(every_set=False), directions=["vertical"], catalogue=["test_real_cause"])
+    assert refused.effects_named == ()
+    assert "does not lower the misfit of every measurement set" in refused.iterations[-1].reason
+    named = diagnose(Fitter(every_set=True), directions=["vertical"], catalogue=["test_real_cause"])
+    assert named.effects_named == ("test_real_cause",)
+
+
+def test_set_misfits_split_the_residuals_by_measurement_set():
+    from track_dyn_ros.inverse.effect_fit import EffectFitter
+    from track_dyn_ros.model.hammer_test import synthesize_hammer_test
+    from track_dyn_ros.model.parameters import load_preset
+    from track_dyn_ros.model.spec import ModelSpec
+
+    params = load_preset("track_a")
+    spec = ModelSpec.baseline(n_sleepers=31)
+    model = spec.model(params, "vertical")
+    f = np.geomspace(50, 3000, 40)
+    sets = [synthesize_hammer_test(model, f, track_id="track_a", acceleration_noise=2e-5, rng=k) for k in (1, 2)]
+    fitter = EffectFitter(sets, params)
+    assert sorted(set(fitter.residual_set)) == [0, 1] and fitter.residual_set.size == fitter.measured.size
+    fit = fitter(spec, None)
+    per_set = fitter.set_misfits(fit)
+    n = np.bincount(fitter.residual_set)
+    assert per_set.shape == (2,)
+    assert np.sum(n * per_set ** 2) / n.sum() == pytest.approx(fit.misfit_db ** 2)
+    assert EffectFitter(sets[:1], params).set_misfits(fit) is None

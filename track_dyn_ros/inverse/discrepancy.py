@@ -303,16 +303,14 @@ def _acceptable(score: CandidateScore, current: CandidateFit, threshold: float, 
     return None
 
 
-def _held_out_refusal(fitter, current: CandidateFit, trial: CandidateFit) -> str | None:
-    """None if the candidate lowers the misfit of every held-out measurement set (each set
-    predicted by the fits to the others; :meth:`EffectFitter.held_out_misfits`), else why not.
-    With a single set there is nothing to hold out and the check passes."""
-    before = fitter.held_out_misfits(current.config, current.values)
-    after = fitter.held_out_misfits(trial.config, trial.values)
+def _per_set_refusal(fitter, current: CandidateFit, trial: CandidateFit) -> str | None:
+    """None if the candidate lowers the misfit of every measurement set (``fitter.set_misfits``),
+    else why not. With a single set the check passes."""
+    before, after = fitter.set_misfits(current), fitter.set_misfits(trial)
     if before is None or after is None or np.all(after < before):
         return None
     text = ", ".join(f"{b:.2f} -> {a:.2f}" for b, a in zip(before, after))
-    return f"does not hold on held-out measurement sets (held-out misfit {text} dB)"
+    return f"does not lower the misfit of every measurement set ({text} dB)"
 
 
 def diagnose(fitter: Fitter, *, directions: Sequence[str], baseline: ModelSpec = BASELINE,
@@ -332,10 +330,10 @@ def diagnose(fitter: Fitter, *, directions: Sequence[str], baseline: ModelSpec =
     "very strong evidence". An effect is accepted only if (1) its unweighted misfit is lower,
     (2) it lowers that BIC by more than ``threshold`` and (3) it removes at least
     ``min_excess_explained`` of the current mean-square misfit beyond the measurement noise (a
-    named effect must account for a material part of the disagreement) and (4) where the fitter
-    can cross-validate (``fitter.held_out_misfits``, two or more measurement sets), it lowers the
-    misfit of every held-out set, predicted by the fit to the others: a real cause holds on data
-    the fit did not see, an absorber of model-form error does not."""
+    named effect must account for a material part of the disagreement) and (4) with two or more
+    measurement sets (``fitter.set_misfits``), it lowers the misfit of every set: a fault of the
+    track shows in every test of it (mid-span, above a sleeper, another bay), while an absorber of
+    model-form error trades one set's misfit for another's."""
     t0 = time.perf_counter()
     say = progress or (lambda message: None)
     names = list(EFFECTS) if catalogue is None else list(catalogue)
@@ -381,8 +379,8 @@ def diagnose(fitter: Fitter, *, directions: Sequence[str], baseline: ModelSpec =
             i = scores.index(best)
             best = scores[i] = _score(current, fits[best.effect], best.effect, floor)
         refusal = _acceptable(best, current, threshold, min_excess_explained)
-        if refusal is None and hasattr(fitter, "held_out_misfits"):
-            refusal = _held_out_refusal(fitter, current, fits[best.effect])
+        if refusal is None and hasattr(fitter, "set_misfits"):
+            refusal = _per_set_refusal(fitter, current, fits[best.effect])
         if refusal is None:
             accepted = fits[best.effect]
             reason = (f"lowers the BIC by {-best.delta_bic:.1f} with the model-form floor and removes "

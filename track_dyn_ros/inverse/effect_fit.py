@@ -155,20 +155,9 @@ class EffectFitter:
                             residual_db=objective.raw(result.x), noise_db=objective.sigma, labels=self.labels,
                             n_parameters=space.size + len(locations))
 
-    def held_out_misfits(self, spec: ModelSpec, values: Mapping[str, float]) -> np.ndarray | None:
-        """Cross-validation over the measurement sets: for each set k, ``spec`` fitted to the other
-        sets (from ``values``) and its RMS residual (dB) on set k, which that fit did not see.
-        None with a single set. An effect that only absorbs model-form error of the sets it was
-        fitted to does not lower the misfit of a held-out set; a fault of the track does."""
+    def set_misfits(self, fit: CandidateFit) -> np.ndarray | None:
+        """RMS residual (dB) of ``fit`` on each measurement set (None with a single set)."""
         if len(self.measurements) < 2:
             return None
-        out = []
-        for k in range(len(self.measurements)):
-            others = [m for i, m in enumerate(self.measurements) if i != k]
-            sub = EffectFitter(others, self.base, free=self.free, points_per_decade=self.points_per_decade,
-                               noise_floor_db=self.noise_floor_db, max_evaluations=self.max_evaluations)
-            fit = sub(spec, values)
-            held = self.residual_set == k
-            r = self.predict(spec, {**values, **fit.values})[held] - self.measured[held]
-            out.append(float(np.sqrt(np.mean(r ** 2))))
-        return np.array(out)
+        return np.array([float(np.sqrt(np.mean(fit.residual_db[self.residual_set == k] ** 2)))
+                         for k in range(len(self.measurements))])
