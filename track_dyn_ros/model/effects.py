@@ -409,3 +409,7 @@ def describe_finding(name: str, values: Mapping[str, float], spacing_m: float | 
     elif name == "irregular_spacing":
         parts.append(f"excited bay {values['test_bay_length_factor']:.2f} x the nominal spacing")
     return f"{name}: fault, " + ", ".join(parts)
+
+
+# effects registered in their own modules (imported here so that EFFECTS is complete)
+from track_dyn_ros.model import rail_damping as _rail_damping  # noqa: E402,F401  (viscous_rail_damping)

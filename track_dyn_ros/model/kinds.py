@@ -22,7 +22,8 @@ __all__ = ["RailKind", "SleeperKind", "register_rail_kind", "register_sleeper_ki
            "sleeper_kind", "rail_kinds", "sleeper_kinds", "sleeper_kind_of", "BUILTIN_KIND_MODULES"]
 
 #: Modules that register the built-in kinds (imported on the first look-up).
-BUILTIN_KIND_MODULES: tuple[str, ...] = ("track_dyn_ros.model.rail", "track_dyn_ros.model.sleeper")
+BUILTIN_KIND_MODULES: tuple[str, ...] = ("track_dyn_ros.model.rail", "track_dyn_ros.model.sleeper",
+                                          "track_dyn_ros.model.rail_damping")
 
 
 @dataclass(frozen=True)
