@@ -151,7 +151,8 @@ class TrackEstimate:
     effects_included: what was fitted. extra_error_db: per residual group (direction/quantity),
     the extra error tau (dB) added to the random error (estimated from the residuals unless
     given); residual_correlation: the lag-1 autocorrelation of the whitened residuals; dof: residual degrees of freedom used for the t quantile. uncertainty_method:
-    'jacobian' or 'jacobian+bootstrap'. sleeper_spacing_m: used in the model.
+    'jacobian', 'jacobian+jackknife' (residuals beyond the measurement noise: intervals widened to
+    the delete-a-block jackknife's where wider), each with '+bootstrap' if one was run. sleeper_spacing_m: used in the model.
     """
 
     parameters: dict[str, ParameterEstimate]

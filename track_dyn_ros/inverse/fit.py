@@ -26,8 +26,10 @@ Stages.
    block estimates (the lateral response depends on the vertical pad stiffness through rail roll,
    so the blocks are not independent).
 4. Uncertainty from the Jacobian (sandwich covariance with autocorrelated residuals, t-quantile
-   intervals, identifiability flags), and optionally a moving-block residual bootstrap with full
-   refits.
+   intervals, identifiability flags); when the residuals exceed the measurement noise (model-form
+   error), each interval widened to that of a delete-an-octave block jackknife where it is wider
+   (:mod:`track_dyn_ros.inverse.uncertainty`); optionally a moving-block residual bootstrap with
+   full refits.
 
 The rail waves are computed once per direction and frequency grid (and cached on disk by the
 waveguide solver); per evaluation only pads, sleepers and the coupling are recomputed.
@@ -57,7 +59,16 @@ from track_dyn_ros.inverse.parameters import (
     default_free_parameters,
 )
 from track_dyn_ros.inverse.optimize import LMResult, Problem, levenberg_marquardt
-from track_dyn_ros.inverse.uncertainty import Groups, assess, hat_diagonal, profile_check, update_extra_noise
+from track_dyn_ros.inverse.uncertainty import (
+    JACKKNIFE_BLOCK_OCTAVES,
+    Groups,
+    assess,
+    frequency_blocks,
+    hat_diagonal,
+    noise_excess,
+    profile_check,
+    update_extra_noise,
+)
 
 __all__ = ["FitWeights", "FitOptions", "FitProgress", "fit_track", "FitError"]
 
@@ -133,8 +144,11 @@ class FitOptions:
     finite_difference_step (log units) of the Jacobian.
     Uncertainty: max_relative_error and max_correlation (identifiability flags), profile (check
     each interval against the true cost along the parameter's profile trace and widen it where the
-    cost is flatter, about two evaluations per parameter), bootstrap (number of residual-bootstrap
-    refits; 0: none), bootstrap_block (block length), bootstrap_max_evaluations (per refit).
+    cost is flatter, about two evaluations per parameter), model_form_jackknife (when the
+    residuals exceed the measurement noise, widen each interval to the delete-a-block jackknife's
+    where that is wider; no model evaluations), jackknife_block_octaves (its block width),
+    bootstrap (number of residual-bootstrap refits; 0: none), bootstrap_block (block length),
+    bootstrap_max_evaluations (per refit).
     seed: for the Sobol sample and the bootstrap.
     """
 
@@ -159,6 +173,8 @@ class FitOptions:
     max_relative_error: float = 0.5
     max_correlation: float = 0.995
     profile: bool = True
+    model_form_jackknife: bool = True
+    jackknife_block_octaves: float = JACKKNIFE_BLOCK_OCTAVES
     bootstrap: int = 0
     bootstrap_block: int = 3
     bootstrap_max_evaluations: int = 12
@@ -174,6 +190,8 @@ class FitOptions:
         if self.band_tolerance_db is not None and not (isinstance(self.band_tolerance_db, (int, float))
                                                        and 0 < self.band_tolerance_db < 10):
             raise ValueError(f"band_tolerance_db: a number of dB in (0, 10) or None (got {self.band_tolerance_db!r})")
+        if not (isinstance(self.jackknife_block_octaves, (int, float)) and 0 < self.jackknife_block_octaves <= 4):
+            raise ValueError(f"jackknife_block_octaves: a width in (0, 4] octaves (got {self.jackknife_block_octaves!r})")
         if self.bootstrap < 0 or self.bootstrap_block < 1:
             raise ValueError("bootstrap >= 0 and bootstrap_block >= 1 required")
 
@@ -256,6 +274,14 @@ class Objective:
 
     def extra_dict(self) -> dict[str, float]:
         return {k: float(v) for k, v in zip(self.keys, self.extra)}
+
+    def residual_frequencies(self) -> np.ndarray:
+        """(n,) the frequency of each residual, Hz: band centres of decay rates, lines of mobilities."""
+        parts = []
+        for d, k, quantity, n in self.segments:
+            s = self.forwards[d].sets[k]
+            parts.append(s.band_centres_hz if quantity == "decay" else s.frequency_hz[s.mobility_mask])
+        return np.concatenate(parts).astype(float)
 
     @property
     def sigma(self) -> np.ndarray:
@@ -684,8 +710,14 @@ def quantify_uncertainty(final: Objective, current: np.ndarray, problem: FitProb
     unc = None
     if space.size:
         jac = final.jac(current)
+        blocks = None
+        excess = noise_excess(final.raw(current), final.random_variance, space.size)
+        if options.model_form_jackknife and excess.exceeded:
+            run.report("residuals beyond the measurement noise: delete-a-block jackknife of the estimate")
+            blocks = frequency_blocks(final.residual_frequencies(), options.jackknife_block_octaves)
         unc = assess(current, e, jac, final.groups, names, x_lower=space.x_lower, x_upper=space.x_upper,
-                     max_relative_error=options.max_relative_error, max_correlation=options.max_correlation)
+                     max_relative_error=options.max_relative_error, max_correlation=options.max_correlation,
+                     blocks=blocks)
         if options.profile:
             run.report("checking the intervals along the profile traces")
             unc, _ = profile_check(unc, current, jac, final.cost, names, x_lower=space.x_lower,
@@ -765,25 +797,26 @@ def _set_residuals(problem: FitProblem, run: "_Run", final: Objective, predictio
     return tuple(residual_sets), summary, summary_by_direction
 
 
-def model_form_statement(final: Objective, current: np.ndarray, sigmas: float = 3.0) -> str:
+def model_form_statement(final: Objective, current: np.ndarray, sigmas: float = 3.0, unc=None) -> str:
     """How the residuals compare with the measurement noise alone (coherence, averages, position
     scatter): 'residuals consistent with the measurement noise', or 'residuals 4.2x the
     measurement noise: intervals include a model-form term (vertical/decay 1.3 dB, ...)' when the
     noise-only chi^2 exceeds its expectation by more than ``sigmas`` standard deviations. The
     model-form term is the extra error per quantity estimated with the fit (FitWeights), which
-    the intervals already carry."""
-    raw = final.raw(current)
-    var = final.random_variance
-    known = var > 0
-    if not np.any(known):
+    the intervals already carry, and (``unc`` from :func:`assess` with blocks) the spread of the
+    delete-a-block jackknife, naming the parameters whose intervals it widened."""
+    excess = noise_excess(final.raw(current), final.random_variance, final.space.size, sigmas)
+    if not excess.known:
         return "measurement noise unknown (no coherence): intervals rest on the residuals alone"
-    chi2 = float(np.sum(raw[known] ** 2 / var[known]))
-    dof = max(int(np.sum(known)) - final.space.size, 1)
-    if chi2 <= dof + sigmas * math.sqrt(2 * dof):
+    if not excess.exceeded:
         return "residuals consistent with the measurement noise"
     terms = ", ".join(f"{k} {v:.2g} dB" for k, v in final.extra_dict().items())
-    return (f"residuals {math.sqrt(chi2 / dof):.1f}x the measurement noise: intervals include a "
-            f"model-form term ({terms})")
+    text = f"residuals {excess.ratio:.1f}x the measurement noise: intervals include a model-form term ({terms}"
+    if unc is not None and unc.jackknife_blocks >= 2:
+        text += f"; delete-an-octave jackknife over {unc.jackknife_blocks} blocks"
+        wider = [n for n, w in zip(final.space.names, unc.widened) if w]
+        text += f", widening {', '.join(wider)}" if wider else ", widening none"
+    return text + ")"
 
 
 def _status(problem: FitProblem, params, converged: bool, options: FitOptions, cost: float,
@@ -805,6 +838,14 @@ def _status(problem: FitProblem, params, converged: bool, options: FitOptions, c
     return status
 
 
+def _method_name(unc, boot) -> str:
+    """'jacobian', with '+jackknife' when the block jackknife was combined, '+bootstrap' when run."""
+    name = "jacobian"
+    if unc is not None and unc.jackknife_blocks >= 2:
+        name += "+jackknife"
+    return name + ("+bootstrap" if boot is not None else "")
+
+
 def assemble_estimate(problem: FitProblem, model: ModelSpec, options: FitOptions, run: "_Run", final: Objective,
                       current: np.ndarray, converged: bool, unc, boot) -> TrackEstimate:
     """The TrackEstimate: parameters with their uncertainty, residuals, summaries, status (stage 4)."""
@@ -814,7 +855,7 @@ def assemble_estimate(problem: FitProblem, model: ModelSpec, options: FitOptions
     params = _parameter_estimates(problem, track, current, unc, boot)
     residual_sets, summary, summary_by_direction = _set_residuals(problem, run, final, predictions)
     cost = final.cost(current)
-    status = _status(problem, params, converged, options, cost, model_form_statement(final, current))
+    status = _status(problem, params, converged, options, cost, model_form_statement(final, current, unc=unc))
     rho = {} if unc is None else {k: float(v) for k, v in zip(final.keys, unc.rho)}
     fw0 = next(iter(run.forwards_full.values()))
     estimate = TrackEstimate(
@@ -828,7 +869,7 @@ def assemble_estimate(problem: FitProblem, model: ModelSpec, options: FitOptions
         model_description=fw0.template.description, model_variant=model.variant,
         effects_included=model.effects, extra_error_db=final.extra_dict(), residual_correlation=rho,
         dof=float("nan") if unc is None else unc.dof,
-        uncertainty_method="jacobian+bootstrap" if boot is not None else "jacobian", sleeper_spacing_m=problem.spacing,
+        uncertainty_method=_method_name(unc, boot), sleeper_spacing_m=problem.spacing,
         stages=tuple(run.stages))
     run.stage = "done"
     run.report(status, cost)

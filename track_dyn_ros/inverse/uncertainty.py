@@ -29,6 +29,43 @@ J = de/dx at the solution, in the log-parameter coordinates x.
   evaluates the true cost until it has risen as much as the quadratic model predicts at the
   interval's end: the interval is widened where the cost is flatter, and the parameter flagged if
   that makes the interval more than twice as wide, or reaches a bound.
+
+Model-form error (issue 12). On data no model of the family made exactly (a real track, an
+independent simulator) the residuals are dominated by a *smooth, systematic* model-form error:
+the noise-only chi^2 is many times its expectation, and the errors of neighbouring lines and bands
+are correlated over a large part of an octave (lag-1 correlations of 0.2-0.7 on 50 lines per
+decade, i.e. correlation lengths of several lines, clipped AR(1) cannot represent a correlation
+that extends over a resonance). The extra error tau_g scales the intervals by the size of that
+error but treats it as independent from line to line, so the intervals are over-confident: on the
+rolland FDM cases estimates 4-14 % off had +-3-10 % intervals. A delete-a-block jackknife measures
+the part of the estimate's error that such a smooth error produces without a model of its
+correlation:
+
+* Blocks: the log-frequency axis is cut every ``width`` octaves (1 by default: the scale on which
+  the track's resonances - ballast, pad, pinned-pinned, each about an octave or more apart -
+  change the model's sensitivities, so a block is longer than the correlation length of an error
+  that follows them, while B stays ~7 for 40 Hz-6 kHz); end blocks narrower than half a width
+  join their neighbour. A block holds every residual of that octave: all sets, quantities and
+  directions (a missing piece of physics puts correlated errors into the decay rate and the
+  mobility at the same frequency). With few blocks the result depends on where the cuts fall, so
+  the jackknife is repeated for JACKKNIFE_OFFSETS partitions shifted by a quarter of a block and
+  the covariances averaged.
+* Estimates without block b, linearised at the solution (one Gauss-Newton step from x, no
+  model evaluation): x_(b) = x - (J_-b^T J_-b)^+ J_-b^T e_-b; J^T e = 0 at the minimum, so this
+  is the shift that block b's residuals cause. Jackknife covariance
+  V_J = (B - 1)/B sum_b (x_(b) - mean)(x_(b) - mean)^T (Kuensch 1989's delete-a-block jackknife;
+  for independent blocks it is the cluster-robust sandwich with the actual within-block residual
+  products in place of the AR(1) model), averaged over the partitions. Its degrees of freedom are
+  B - 1 (B of the partition with fewest blocks): the interval is x +- t_{0.975, B-1} se_J.
+* Combined: only when the residuals exceed the measurement noise (:func:`noise_excess`, the test
+  the fit status reports; data whose residuals the noise explains keep the Jacobian intervals
+  unchanged), each parameter's interval is the wider of the Jacobian one and the jackknife one;
+  its standard error is that half-width / t and the correlations stay the Jacobian's. The profile
+  check then starts from the widened interval.
+* What it cannot see: an error that biases every block alike (e.g. the whole band asks for the
+  same wrong loss factor) leaves the block estimates in agreement and the interval narrow; only a
+  closer model removes that (e.g. the viscous rail damping of :mod:`track_dyn_ros.model.rail_damping`
+  on data with viscous rail damping).
 """
 from __future__ import annotations
 
@@ -38,11 +75,16 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy import stats
 
-__all__ = ["RHO_MAX", "Groups", "hat_diagonal", "update_extra_noise", "lag1_correlation",
-           "sandwich_covariance", "Uncertainty", "assess", "profile_check"]
+__all__ = ["RHO_MAX", "JACKKNIFE_BLOCK_OCTAVES", "JACKKNIFE_OFFSETS", "Groups", "hat_diagonal", "update_extra_noise",
+           "lag1_correlation", "sandwich_covariance", "NoiseExcess", "noise_excess", "frequency_blocks",
+           "block_jackknife", "Uncertainty", "assess", "profile_check"]
 
 #: Largest residual autocorrelation used (a larger one would make n_eff meaningless).
 RHO_MAX = 0.9
+#: Width of a delete-a-block jackknife block, octaves (module docstring).
+JACKKNIFE_BLOCK_OCTAVES = 1.0
+#: Partitions of the jackknife, each shifted by 1/JACKKNIFE_OFFSETS of a block.
+JACKKNIFE_OFFSETS = 4
 
 
 @dataclass(frozen=True)
@@ -159,12 +201,95 @@ def effective_count(groups: Groups, rho: np.ndarray) -> float:
 
 
 @dataclass(frozen=True)
+class NoiseExcess:
+    """How the residuals compare with the measurement noise alone: ``ratio`` = sqrt(chi^2 / dof)
+    of the raw residuals over the random (coherence, averages, position scatter) variance;
+    ``exceeded``: chi^2 > dof + sigmas sqrt(2 dof); ``known``: whether any residual had a random
+    variance (no coherence: nothing to compare with)."""
+
+    ratio: float
+    exceeded: bool
+    known: bool
+
+
+def noise_excess(raw: np.ndarray, random_variance: np.ndarray, n_parameters: int, sigmas: float = 3.0) -> NoiseExcess:
+    """The noise-only chi^2 test of the residuals ``raw`` (dB) with variances ``random_variance``
+    (dB^2) after fitting ``n_parameters``: exceeded when chi^2 > dof + ``sigmas`` sqrt(2 dof)."""
+    raw = np.asarray(raw, float)
+    var = np.asarray(random_variance, float)
+    known = var > 0
+    if not np.any(known):
+        return NoiseExcess(ratio=float("nan"), exceeded=False, known=False)
+    chi2 = float(np.sum(raw[known] ** 2 / var[known]))
+    dof = max(int(np.sum(known)) - int(n_parameters), 1)
+    return NoiseExcess(ratio=float(np.sqrt(chi2 / dof)), exceeded=chi2 > dof + sigmas * np.sqrt(2.0 * dof), known=True)
+
+
+def frequency_blocks(frequency_hz: np.ndarray, width_octaves: float = JACKKNIFE_BLOCK_OCTAVES,
+                     offsets: int = JACKKNIFE_OFFSETS) -> np.ndarray:
+    """Block partitions (offsets, n) of the residuals by frequency: partition k cuts the log-frequency
+    axis at f_min 2^(width (j - k / offsets)), j integer; an end block narrower than half a width
+    joins its neighbour. Every partition is a delete-a-block jackknife of its own; averaging over
+    the shifted ones removes the dependence on where the first cut falls."""
+    f = np.asarray(frequency_hz, float)
+    if f.ndim != 1 or f.size < 2 or not np.all(np.isfinite(f)) or np.any(f <= 0):
+        raise ValueError("frequency_hz: a 1-D array of at least two positive frequencies (Hz) expected")
+    if not (np.isfinite(width_octaves) and width_octaves > 0):
+        raise ValueError(f"width_octaves: must be > 0 (got {width_octaves!r})")
+    if not (isinstance(offsets, (int, np.integer)) and offsets >= 1):
+        raise ValueError(f"offsets: an integer >= 1 (got {offsets!r})")
+    u = (np.log2(f) - np.log2(f.min())) / width_octaves        # in blocks, from 0 to u_max
+    u_max = float(u.max())
+    out = np.empty((offsets, f.size), int)
+    for k in range(offsets):
+        shift = k / offsets
+        idx = np.floor(u + shift).astype(int)
+        last = int(np.floor(u_max + shift))
+        if 1.0 - shift < 0.5 and last > 0:            # the first block is a sliver: join the second
+            idx = np.maximum(idx, 1)
+        if u_max + shift - last < 0.5 and last > idx.min():   # so is the last: join the one before
+            idx = np.minimum(idx, last - 1)
+        out[k] = np.unique(idx, return_inverse=True)[1]
+    return out
+
+
+def block_jackknife(jac: np.ndarray, e: np.ndarray, blocks: np.ndarray) -> tuple[np.ndarray, int]:
+    """Linearised delete-a-block jackknife (module docstring): covariance (p, p) of the estimate
+    from the one-step estimates without each block, averaged over the partitions of ``blocks``
+    ((n,) or (n_partitions, n) block indices), and the smallest number of blocks B of a partition
+    (its B - 1 degrees of freedom are the t quantile's)."""
+    jac = np.asarray(jac, float)
+    e = np.asarray(e, float)
+    partitions = np.atleast_2d(np.asarray(blocks))
+    p = jac.shape[1]
+    covs, counts = [], []
+    for blk in partitions:
+        labels = np.unique(blk)
+        if labels.size < 2:
+            continue
+        shifts = np.empty((labels.size, p))
+        for k, b in enumerate(labels):
+            keep = blk != b
+            inv, _ = _pinv_normal(jac[keep])
+            shifts[k] = -inv @ (jac[keep].T @ e[keep])
+        dev = shifts - shifts.mean(axis=0)
+        covs.append((labels.size - 1) / labels.size * dev.T @ dev)
+        counts.append(labels.size)
+    if not covs:
+        return np.full((p, p), np.nan), 1
+    return np.mean(covs, axis=0), int(min(counts))
+
+
+@dataclass(frozen=True)
 class Uncertainty:
     """Result of :func:`assess` for the free parameters (log coordinates x = ln(value/ref)).
 
     covariance_log (p, p); standard_error_log (p,) (= relative standard errors); correlation
     (p, p); t_quantile; dof; interval_log (p, 2) x +- t se; identifiable (p,) bool; reasons (p,)
-    str ('' if identifiable); rho (n_groups,) residual autocorrelations; singular_values."""
+    str ('' if identifiable); rho (n_groups,) residual autocorrelations; singular_values.
+    With the block jackknife (``assess(blocks=...)``): jackknife_standard_error_log (p,) its
+    standard errors (NaN without it), jackknife_blocks B, and widened (p,) bool, where its
+    interval was the wider one (standard_error_log is then the half-width / t_quantile)."""
 
     covariance_log: np.ndarray
     standard_error_log: np.ndarray
@@ -176,12 +301,19 @@ class Uncertainty:
     reasons: tuple[str, ...]
     rho: np.ndarray
     singular_values: np.ndarray
+    jackknife_standard_error_log: np.ndarray | None = None
+    jackknife_blocks: int = 0
+    widened: np.ndarray | None = None
 
 
 def assess(x: np.ndarray, e: np.ndarray, jac: np.ndarray, groups: Groups, names: Sequence[str], *,
            x_lower: np.ndarray, x_upper: np.ndarray, max_relative_error: float = 0.5,
-           max_correlation: float = 0.995, level: float = 0.95) -> Uncertainty:
-    """Covariance, intervals and identifiability at the solution (see the module docstring)."""
+           max_correlation: float = 0.995, level: float = 0.95, blocks: np.ndarray | None = None) -> Uncertainty:
+    """Covariance, intervals and identifiability at the solution (see the module docstring).
+
+    blocks: (n,) block index of each residual (:func:`frequency_blocks`) to widen each interval to
+    the delete-a-block jackknife's where that is wider (for residuals beyond the measurement noise);
+    None: the Jacobian intervals alone."""
     p = x.size
     rho = lag1_correlation(e, groups)
     cov, sv = sandwich_covariance(jac, groups, rho)
@@ -200,6 +332,16 @@ def assess(x: np.ndarray, e: np.ndarray, jac: np.ndarray, groups: Groups, names:
     n_eff = effective_count(groups, rho)
     dof = max(n_eff - p, 1.0)
     tq = float(stats.t.ppf(0.5 + level / 2, dof))
+    se_jack, n_blocks, widened = None, 0, None
+    if blocks is not None:
+        v_jack, n_blocks = block_jackknife(jac, e, np.asarray(blocks))
+        if n_blocks >= 2:
+            se_jack = np.sqrt(np.maximum(np.diag(v_jack), 0.0))
+            t_jack = float(stats.t.ppf(0.5 + level / 2, n_blocks - 1))
+            widened = np.isfinite(se) & (t_jack * se_jack > tq * se)
+            se = np.where(widened, t_jack * se_jack / tq, se)
+            finite = np.isfinite(se)
+            cov = np.where(np.outer(finite, finite), corr * np.outer(np.where(finite, se, 0.0), np.where(finite, se, 0.0)), cov)
     interval = np.column_stack([x - tq * se, x + tq * se])
     column_norm = np.linalg.norm(jac, axis=0)
     reasons = []
@@ -220,7 +362,8 @@ def assess(x: np.ndarray, e: np.ndarray, jac: np.ndarray, groups: Groups, names:
     identifiable = np.array([r == "" for r in reasons], bool)
     return Uncertainty(covariance_log=cov, standard_error_log=se, correlation=corr, t_quantile=tq, dof=dof,
                        interval_log=interval, identifiable=identifiable, reasons=tuple(reasons), rho=rho,
-                       singular_values=sv)
+                       singular_values=sv, jackknife_standard_error_log=se_jack, jackknife_blocks=n_blocks,
+                       widened=widened)
 
 
 def profile_check(unc: Uncertainty, x: np.ndarray, jac: np.ndarray, cost, names: Sequence[str], *,
