@@ -1,6 +1,7 @@
 """The estimation machinery on problems with known answers (no track model): the Levenberg-Marquardt
 solver, the extra-noise (variance component) estimate, the sandwich covariance with
-autocorrelated residuals and its interval coverage, and the identifiability flags."""
+autocorrelated residuals and its interval coverage, the identifiability flags, and the
+delete-a-block jackknife for smooth (model-form) errors."""
 from __future__ import annotations
 
 import numpy as np
@@ -9,7 +10,15 @@ from scipy import stats
 
 from track_dyn_ros.inverse.optimize import Problem, levenberg_marquardt
 from track_dyn_ros.inverse.parameters import ParameterSpace, default_free_parameters
-from track_dyn_ros.inverse.uncertainty import Groups, assess, lag1_correlation, update_extra_noise
+from track_dyn_ros.inverse.uncertainty import (
+    Groups,
+    assess,
+    block_jackknife,
+    frequency_blocks,
+    lag1_correlation,
+    noise_excess,
+    update_extra_noise,
+)
 
 
 class _Counting:
@@ -181,3 +190,90 @@ def test_parameter_space_log_coordinates_and_defaults():
         ParameterSpace.build(["pad_loss_factor_vertical"], {"pad_loss_factor_vertical": 1.9})
     with pytest.raises(ValueError, match="unknown"):
         ParameterSpace.build(["rail_density"], {"rail_density": 7850.0})
+
+
+# ------------------------------------------------------------------ block jackknife (model-form error)
+F_LINES = np.geomspace(40.0, 6000.0, 110)          # 50 lines per decade, as the fit's mobility lines
+
+
+def test_frequency_blocks_are_octaves_in_shifted_partitions():
+    blocks = frequency_blocks(F_LINES)
+    assert blocks.shape == (4, F_LINES.size)
+    octaves = np.log2(F_LINES[-1] / F_LINES[0])                        # 7.2
+    for row in blocks:
+        assert np.all(np.diff(row) >= 0)                               # contiguous in frequency
+        widths = [np.log2(F_LINES[row == b].max() / F_LINES[row == b].min()) for b in np.unique(row)]
+        assert 6 <= len(widths) <= 8 and sum(widths) <= octaves
+        assert max(widths) < 1.5                                       # an end sliver joins its neighbour
+    assert len({tuple(r) for r in blocks}) == 4                        # the cuts differ
+    # order of the residuals does not matter (decay bands and lines are interleaved in a fit)
+    order = np.random.default_rng(0).permutation(F_LINES.size)
+    np.testing.assert_array_equal(frequency_blocks(F_LINES[order])[:, np.argsort(order)], blocks)
+    with pytest.raises(ValueError, match="frequency_hz"):
+        frequency_blocks(np.array([100.0]))
+    with pytest.raises(ValueError, match="frequency_hz"):
+        frequency_blocks(np.array([0.0, 100.0]))
+    with pytest.raises(ValueError, match="width_octaves"):
+        frequency_blocks(F_LINES, width_octaves=0.0)
+
+
+def test_block_robust_covariance_of_independent_errors_is_the_least_squares_one():
+    """White errors: the average block-robust covariance equals sigma^2 (J^T J)^-1 (to 10 %): the
+    bias reduction (I - H_bb)^(-1/2) works (the plain delete-a-block jackknife gives 1.5-2.1x)."""
+    rng = np.random.default_rng(4)
+    u = np.log2(F_LINES / 40.0)
+    jac = np.column_stack([np.ones_like(u), u - u.mean(), np.exp(-0.5 * ((u - 3.5) / 0.6) ** 2)])
+    blocks = frequency_blocks(F_LINES)
+    ref = np.linalg.inv(jac.T @ jac)
+    draws = [block_jackknife(jac, e - jac @ np.linalg.lstsq(jac, e, rcond=None)[0], blocks)[0]
+             for e in rng.standard_normal((400, F_LINES.size))]
+    np.testing.assert_allclose(np.diag(np.mean(draws, axis=0)) / np.diag(ref), 1.0, atol=0.1)
+
+
+def _localised_error_coverage(seed: int, draws: int = 400):
+    """A resonance-like parameter (its sensitivity within about an octave, at 450 Hz) fitted with an
+    offset and a slope to a smooth error (correlation length 0.1 octave, 5 lines) that is large
+    within about an octave of a random centre near the resonance and small elsewhere - a model
+    that gets a resonance's shape wrong errs most where its parameters are sensitive: coverage of
+    that parameter's 95 % interval without and with the block-robust covariance, and the widths."""
+    rng = np.random.default_rng(seed)
+    u = np.log2(F_LINES / 40.0)
+    n = u.size
+    jac0 = np.column_stack([np.ones_like(u), (u - u.mean()) / u.std(), np.exp(-0.5 * ((u - 3.5) / 0.6) ** 2)])
+    chol = np.linalg.cholesky(np.exp(-0.5 * ((u[:, None] - u[None, :]) / 0.1) ** 2) + 1e-8 * np.eye(n))
+    groups = Groups(keys=("g",), index=np.zeros(n, int), runs=np.zeros(n, int), user_weight=np.ones(1))
+    blocks = frequency_blocks(F_LINES)
+    hits = np.zeros(2)
+    widths = np.zeros((draws, 2))
+    for k in range(draws):
+        envelope = 0.1 + np.exp(-0.5 * ((u - 3.5 - rng.uniform(-1.0, 1.0)) / 0.5) ** 2)
+        r = envelope * (chol @ rng.standard_normal(n)) + 0.02 * rng.standard_normal(n)   # truth: x = 0
+        x = np.linalg.lstsq(jac0, r, rcond=None)[0]
+        res = r - jac0 @ x
+        scale = np.sqrt(res @ res / (n - 3))             # the extra error tau of the fit
+        for j, b in enumerate((None, blocks)):
+            unc = assess(x, res / scale, jac0 / scale, groups, ("a", "b", "c"), x_lower=np.full(3, -1e9),
+                         x_upper=np.full(3, 1e9), blocks=b)
+            lo, hi = unc.interval_log[2]
+            hits[j] += lo <= 0.0 <= hi
+            widths[k, j] = hi - lo
+    return hits / draws, widths
+
+
+@pytest.mark.parametrize("seed", [7, 8])
+def test_block_robust_covariance_restores_coverage_under_a_localised_error(seed):
+    coverage, widths = _localised_error_coverage(seed)
+    # uniform tau + AR(1): over-confident (0.91, 0.925 for these seeds; 400 draws: +-0.013)
+    assert coverage[0] < 0.935
+    assert coverage[1] >= 0.935 and coverage[1] - coverage[0] >= 0.02   # block-robust: about nominal
+    assert np.all(widths[:, 1] >= widths[:, 0] - 1e-12)   # never narrower
+    assert np.median(widths[:, 1] / widths[:, 0]) < 1.5   # and not absurdly wide
+
+
+def test_noise_excess_test():
+    rng = np.random.default_rng(1)
+    var = np.full(500, 0.04)
+    assert not noise_excess(0.2 * rng.standard_normal(500), var, 4).exceeded
+    big = noise_excess(1.0 * rng.standard_normal(500), var, 4)
+    assert big.exceeded and big.ratio == pytest.approx(5.0, rel=0.1)
+    assert not noise_excess(np.ones(5), np.zeros(5), 1).known

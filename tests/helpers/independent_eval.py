@@ -222,8 +222,13 @@ def attributable_gap_shrink(score: CaseScore) -> float:
 
 # ------------------------------------------------------------------------------ coverage (item 2)
 #: The estimation's variant for the coverage score: the closest variant with the pad's extent
-#: along the rail at the pads' known length (0.15 m, a dimension of the pad, not fitted).
-COVERAGE_SPEC = CLOSEST.with_effect("pad_extent").with_values({"pad_extent_m": 0.15})
+#: along the rail at the pads' known length (0.15 m, a dimension of the pad, not fitted) and the
+#: simulator's viscous rail damping (its rail loss factor is the preset's at 1 kHz, falling as 1/f:
+#: tests/data/README.md), model.rail_damping.
+COVERAGE_SPEC = (CLOSEST.with_effect("pad_extent").with_effect("viscous_rail_damping")
+                 .with_values({"pad_extent_m": 0.15}))
+#: The variant before the viscous rail damping (hysteretic rail loss factor): the "before" column.
+COVERAGE_SPEC_HYSTERETIC_RAIL = CLOSEST.with_effect("pad_extent").with_values({"pad_extent_m": 0.15})
 #: The parameters scored (vertical runs only: the simulator's data are vertical).
 SCORED = ("pad_stiffness_vertical", "pad_loss_factor_vertical", "ballast_stiffness_vertical",
           "ballast_damping_vertical")
@@ -240,23 +245,57 @@ class IntervalScore:
     high: float
     truth: float
     status: str
+    wall_time_s: float = float("nan")
 
     @property
     def covered(self) -> bool:
         return self.low <= self.truth <= self.high
 
 
-def coverage_fits(name: str, seed: int, *, model: ModelSpec = COVERAGE_SPEC) -> list[IntervalScore]:
+def coverage_fits(name: str, seed: int, *, model: ModelSpec = COVERAGE_SPEC, options=None) -> list[IntervalScore]:
     """``track-dyn fit``'s estimation (:func:`fit_track`) on each run of a case as its own set,
-    with the 95 % intervals of the scored parameters against the truth."""
+    with the 95 % intervals of the scored parameters against the truth (``options``: FitOptions,
+    default the fit's)."""
     from track_dyn_ros.inverse.fit import fit_track
     case = load_case(name)
     truth = truth_at_force(case)
     sets = independent_measurement_sets(case, seed=seed)
     out = []
     for run in EXCITATIONS:
-        estimate = fit_track([sets[run]], base_parameters(case), model=model)
+        estimate = fit_track([sets[run]], base_parameters(case), model=model, options=options)
         for p in SCORED:
             e = estimate.parameters[p]
-            out.append(IntervalScore(name, seed, run, p, e.value, *e.interval_95, truth[p], estimate.status))
+            out.append(IntervalScore(name, seed, run, p, e.value, *e.interval_95, truth[p], estimate.status,
+                                     estimate.wall_time_s))
     return out
+
+
+def coverage_cases() -> list[str]:
+    """The available cases for the coverage score: the uniform ones (pad and ballast the same at
+    every support, so that the truth is one value the variant can represent)."""
+    return [n for n in available_cases() if load_case(n).kind == "uniform"]
+
+
+@dataclass(frozen=True)
+class CoverageTable:
+    """Pooled coverage: per parameter (covered, total) over cases x seeds x runs, and pooled."""
+
+    per_parameter: dict[str, tuple[int, int]]
+    cases: tuple[str, ...]
+
+    @property
+    def pooled(self) -> tuple[int, int]:
+        return (sum(c for c, _ in self.per_parameter.values()), sum(n for _, n in self.per_parameter.values()))
+
+    def passes(self, pooled_fraction: float = 220 / 240, per_parameter_fraction: float = 24 / 30) -> bool:
+        """Issue 12's criterion scaled to the intervals scored: >= 220/240 pooled and >= 80 % for
+        every parameter."""
+        c, n = self.pooled
+        return n > 0 and c >= pooled_fraction * n and all(
+            k >= per_parameter_fraction * m for k, m in self.per_parameter.values())
+
+
+def coverage_table(scores: list[IntervalScore]) -> CoverageTable:
+    per = {p: (sum(s.covered for s in scores if s.parameter == p), sum(s.parameter == p for s in scores))
+           for p in SCORED}
+    return CoverageTable(per, tuple(sorted({s.case for s in scores})))

@@ -50,13 +50,18 @@ correlation:
   mobility at the same frequency). With few blocks the result depends on where the cuts fall, so
   the jackknife is repeated for JACKKNIFE_OFFSETS partitions shifted by a quarter of a block and
   the covariances averaged.
-* Estimates without block b, linearised at the solution (one Gauss-Newton step from x, no
-  model evaluation): x_(b) = x - (J_-b^T J_-b)^+ J_-b^T e_-b; J^T e = 0 at the minimum, so this
-  is the shift that block b's residuals cause. Jackknife covariance
-  V_J = (B - 1)/B sum_b (x_(b) - mean)(x_(b) - mean)^T (Kuensch 1989's delete-a-block jackknife;
-  for independent blocks it is the cluster-robust sandwich with the actual within-block residual
-  products in place of the AR(1) model), averaged over the partitions. Its degrees of freedom are
-  B - 1 (B of the partition with fewest blocks): the interval is x +- t_{0.975, B-1} se_J.
+* The spread of the estimate that block b's residuals cause, linearised at the solution (no model
+  evaluation): deleting block b moves the estimate by one Gauss-Newton step
+  -(J_-b^T J_-b)^+ J_-b^T e_-b = (J_-b^T J_-b)^+ J_b^T e_b (J^T e = 0 at the minimum). Summing
+  the squares of these shifts is the delete-a-block jackknife (Kuensch 1989), which for
+  regression over-estimates the variance where blocks carry much of a parameter's information
+  (by 1.5-2.1 times for independent errors on 7 octave blocks, measured while developing this). Its bias-reduced
+  form is used: the cluster-robust sandwich V_B = (J^T J)^+ [sum_b J_b^T A_b e_b e_b^T A_b J_b]
+  (J^T J)^+ with A_b = (I - H_bb)^(-1/2), H_bb the block's part of the hat matrix (Bell and
+  McCaffrey 2002, "CR2"; exactly unbiased for independent errors of equal variance, and in
+  general it takes the actual within-block products of the residuals in place of the AR(1)
+  model), averaged over the partitions. Its degrees of freedom are B - 1 (B of the partition
+  with fewest blocks): the interval is x +- t_{0.975, B-1} se_B.
 * Combined: only when the residuals exceed the measurement noise (:func:`noise_excess`, the test
   the fit status reports; data whose residuals the noise explains keep the Jacobian intervals
   unchanged), each parameter's interval is the wider of the Jacobian one and the jackknife one;
@@ -254,26 +259,29 @@ def frequency_blocks(frequency_hz: np.ndarray, width_octaves: float = JACKKNIFE_
 
 
 def block_jackknife(jac: np.ndarray, e: np.ndarray, blocks: np.ndarray) -> tuple[np.ndarray, int]:
-    """Linearised delete-a-block jackknife (module docstring): covariance (p, p) of the estimate
-    from the one-step estimates without each block, averaged over the partitions of ``blocks``
-    ((n,) or (n_partitions, n) block indices), and the smallest number of blocks B of a partition
-    (its B - 1 degrees of freedom are the t quantile's)."""
+    """Block-robust covariance (p, p) of the estimate (module docstring): the cluster sandwich
+    (J^T J)^+ [sum_b J_b^T A_b e_b e_b^T A_b J_b] (J^T J)^+ with A_b = (I - H_bb)^(-1/2), averaged
+    over the partitions of ``blocks`` ((n,) or (n_partitions, n) block indices); and the smallest
+    number of blocks B of a partition (its B - 1 degrees of freedom are the t quantile's)."""
     jac = np.asarray(jac, float)
     e = np.asarray(e, float)
     partitions = np.atleast_2d(np.asarray(blocks))
     p = jac.shape[1]
+    inv, _ = _pinv_normal(jac)
     covs, counts = [], []
     for blk in partitions:
         labels = np.unique(blk)
         if labels.size < 2:
             continue
-        shifts = np.empty((labels.size, p))
-        for k, b in enumerate(labels):
-            keep = blk != b
-            inv, _ = _pinv_normal(jac[keep])
-            shifts[k] = -inv @ (jac[keep].T @ e[keep])
-        dev = shifts - shifts.mean(axis=0)
-        covs.append((labels.size - 1) / labels.size * dev.T @ dev)
+        meat = np.zeros((p, p))
+        for b in labels:
+            m = blk == b
+            jb = jac[m]
+            lam, vec = np.linalg.eigh(jb @ inv @ jb.T)                 # H_bb, symmetric, in [0, 1]
+            adjust = (vec / np.sqrt(np.clip(1.0 - lam, 1e-6, None))) @ vec.T
+            g = jb.T @ (adjust @ e[m])
+            meat += np.outer(g, g)
+        covs.append(inv @ meat @ inv)
         counts.append(labels.size)
     if not covs:
         return np.full((p, p), np.nan), 1
