@@ -21,6 +21,7 @@ intervals are written to ``--json``.
 
     nice -n 10 .venv/bin/python bench/bench_coverage.py                       # final + original
     nice -n 10 .venv/bin/python bench/bench_coverage.py --variants final --cases A_uniform,B_uniform
+    .venv/bin/python bench/bench_coverage.py --variants final --cases A_uniform --seeds 11 --timing 3
 """
 from __future__ import annotations
 
@@ -102,6 +103,29 @@ def per_case(scores: list[IntervalScore]) -> str:
     return "\n".join(rows)
 
 
+def timing(case: str, repeats: int) -> str:
+    """Wall and CPU time of ``fit_track`` on one set (each run of ``case``, seed 11, the final
+    variant), after one warm-up fit (the rail waves then come from the disk cache, as in use)."""
+    from helpers.independent_eval import base_parameters, load_case
+    from track_dyn_ros.inverse.fit import fit_track
+    from track_dyn_ros.io.independent import EXCITATIONS, independent_measurement_sets
+    model, options = VARIANTS["final"]
+    c = load_case(case)
+    sets = independent_measurement_sets(c, seed=SEEDS[0])
+    rows = ["| set | wall s (each) | CPU s (each) | evaluations full + cheap |", "|---|---|---|---|"]
+    for run in EXCITATIONS:
+        fit_track([sets[run]], base_parameters(c), model=model, options=options)        # warm-up
+        walls, cpus = [], []
+        for _ in range(repeats):
+            w0, c0 = time.perf_counter(), time.process_time()
+            est = fit_track([sets[run]], base_parameters(c), model=model, options=options)
+            walls.append(time.perf_counter() - w0)
+            cpus.append(time.process_time() - c0)
+        rows.append(f"| {case} {run} | {', '.join(f'{w:.1f}' for w in walls)} | {', '.join(f'{t:.1f}' for t in cpus)} "
+                    f"| {est.n_evaluations} + {est.n_evaluations_global} |")
+    return "\n".join(rows)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--variants", default="final,original", help=f"comma-separated, of {sorted(VARIANTS)}")
@@ -109,6 +133,8 @@ def main() -> None:
     ap.add_argument("--seeds", default=",".join(str(s) for s in SEEDS))
     ap.add_argument("--refresh", action="store_true", help="refit even where a cached result exists")
     ap.add_argument("--json", type=Path, default=ROOT / "out" / "bench_coverage.json")
+    ap.add_argument("--timing", type=int, default=0, metavar="N",
+                    help="also time N fits of each run of the first case (wall and CPU per set)")
     args = ap.parse_args()
     variants = [v.strip() for v in args.variants.split(",") if v.strip()]
     unknown = [v for v in variants if v not in VARIANTS]
@@ -131,6 +157,9 @@ def main() -> None:
     for variant, scores in results.items():
         print(f"\n{variant}: error (seed mean) / 95 % half-width, % (covered of seeds)\n")
         print(per_case(scores))
+    if args.timing:
+        print(f"\nfit time per set ({args.timing} fits each, after a warm-up):\n")
+        print(timing(cases[0], args.timing))
 
 
 if __name__ == "__main__":
