@@ -21,7 +21,6 @@ from track_dyn_ros.inverse.effect_fit import EffectFitter
 from track_dyn_ros.io.independent import (
     EXCITATIONS,
     IndependentCase,
-    detectability,
     independent_measurement_sets,
     load_independent_case,
 )
@@ -142,22 +141,24 @@ class CaseScore:
         return self.estimates[name] / self.truth[name] - 1.0
 
 
-def model_form_floor_db(twin: IndependentCase, seed: int) -> float:
-    """The model-form floor of the closest variant on the uniform twin's noisy data: the RMS
-    residual beyond the noise, s_mf^2 = max(0, mean(r^2) - mean(s_noise^2)), of the mobility lines."""
-    fitter = fitter_for(twin, seed)
-    fit = fitter(CLOSEST, None)
-    lines = np.array([lab.quantity == "mobility" for lab in fit.labels])
-    r2 = float(np.mean(fit.residual_db[lines] ** 2))
-    s2 = float(np.mean(fit.noise_db[lines] ** 2))
-    return math.sqrt(max(0.0, r2 - s2))
+def twin_floor_db(twin: IndependentCase, seed: int) -> np.ndarray:
+    """Per residual of the workflow, the model-form floor of the closest variant on the uniform
+    twin's noisy data (per direction and quantity, :meth:`CandidateFit.model_form_floor_db`)."""
+    return fitter_for(twin, seed)(CLOSEST, None).model_form_floor_db()
 
 
 def case_detectability(case: IndependentCase, seed: int) -> float:
+    """D (issue 12 item 6) on what the workflow compares: the noise-free decay levels and point
+    mobility lines of the case minus its uniform twin's, whitened by the workflow's noise (random
+    error + floor) and the model-form floor the closest variant leaves on the twin:
+    D = sqrt(sum (L_case - L_twin)^2 / (sigma^2 + tau^2))."""
     twin = load_case(twin_of(case))
     if twin.name == case.name:
         return 0.0
-    return detectability(case, twin, model_form_floor_db=model_form_floor_db(twin, seed))
+    fitter = fitter_for(case, seed)
+    diff = noise_free_prediction(case, fitter) - noise_free_prediction(twin, fitter)
+    tau = twin_floor_db(twin, seed)
+    return float(np.sqrt(np.sum(diff ** 2 / (fitter.sigma ** 2 + tau ** 2))))
 
 
 def _gap(fitter: EffectFitter, fit, truth_db: np.ndarray) -> float:
@@ -171,6 +172,16 @@ def noise_free_prediction(case: IndependentCase, fitter: EffectFitter) -> np.nda
     if clean.labels != fitter.labels:
         raise AssertionError("the noise-free data do not reduce to the same bands and lines")
     return clean.measured
+
+
+@lru_cache(maxsize=None)
+def twin_gap_db(twin: str, seed: int) -> float:
+    """RMS(fit - truth) of the workflow's final model on the uniform twin: what the same workflow
+    leaves on a track without the defect (the model-form part of a defect case's gap)."""
+    case = load_case(twin)
+    fitter = fitter_for(case, seed)
+    report = diagnose(fitter, directions=fitter.directions, baseline=CLOSEST)
+    return _gap(fitter, report.final, noise_free_prediction(case, fitter))
 
 
 def score_case(name: str, seed: int = SEEDS[0], *, keep_report: bool = False) -> CaseScore:
@@ -196,12 +207,7 @@ def score_case(name: str, seed: int = SEEDS[0], *, keep_report: bool = False) ->
     truth_db = noise_free_prediction(case, fitter)
     gap_case = _gap(fitter, report.final, truth_db)
     gap_before = _gap(fitter, report.baseline, truth_db)
-    if twin.name == case.name:
-        gap_twin = gap_case
-    else:
-        twin_fitter = fitter_for(twin, seed)
-        twin_fit = twin_fitter(CLOSEST, None)
-        gap_twin = _gap(twin_fitter, twin_fit, noise_free_prediction(twin, twin_fitter))
+    gap_twin = gap_case if twin.name == case.name else twin_gap_db(twin.name, seed)
     estimates = {k: v for k, v in values.items() if k in fitter.free}
     return CaseScore(
         name=name, kind=case.kind, seed=seed, detectability=case_detectability(case, seed), named=named,
