@@ -54,8 +54,14 @@ class SubsetWavesRail:
     def excitation_vector(self, direction, point=None):
         return self.parent.excitation_vector(direction, point)
 
-    def pad_attachment(self, config="three"):
-        return self.parent.pad_attachment(config)
+    def pad_attachment(self, config="three", attachment="node"):
+        return self.parent.pad_attachment(config, attachment)
+
+    def __getattr__(self, name):
+        # e.g. patch_vector of an FE parent (only when the parent has it, so hasattr tells)
+        if name.startswith("_") or name in ("parent", "parent_frequencies_hz", "n_waves"):
+            raise AttributeError(name)
+        return getattr(self.parent, name)
 
     def waves(self, frequencies_hz, n_waves=DEFAULT_N_WAVES, **kwargs) -> FreeRailWaves:
         f = np.asarray(frequencies_hz, float)

@@ -25,7 +25,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from track_dyn_ros.model.waveguide import FreeRailWaves
+from track_dyn_ros.model.waveguide import FreeRailWaves, axial_kernel
 
 #: exp(-35) ~ 6e-16: waves decaying faster than this between supports are dropped from the sweep.
 NEGLIGIBLE_DECAY = 35.0
@@ -47,7 +47,8 @@ def _gap(support_x: np.ndarray, xi: np.ndarray) -> float:
 
 def solve_coupled(waves: FreeRailWaves, *, support_x, connection_vectors, connection_offsets,
                   impedances: np.ndarray, support_type, excitation_x, excitation_vectors,
-                  response_x, response_vectors, threads: int | None = None) -> np.ndarray:
+                  response_x, response_vectors, threads: int | None = None,
+                  patch_length: float = 0.0) -> np.ndarray:
     """Receptances of the coupled track (Eqs. 4-10) for unit forces; returns (P nf, R, E).
 
     support_x (N,): strictly increasing support positions (m).
@@ -60,6 +61,9 @@ def solve_coupled(waves: FreeRailWaves, *, support_x, connection_vectors, connec
     Several variants of the supports on the same geometry (e.g. the parameter sets of a Jacobian)
     are solved in one sweep by giving impedances for P nf "frequencies": P blocks of the waves'
     nf frequencies one after the other; the result has the same P nf rows.
+    patch_length (m): > 0 spreads each external force uniformly over that length along x and
+    averages each response over the same length (a contact patch: hammer tip, accelerometer base;
+    the vectors give its extent across the section); 0: point loads and point responses.
     """
     support_x = np.asarray(support_x, float)
     xi = np.asarray(connection_offsets, float)
@@ -71,6 +75,9 @@ def solve_coupled(waves: FreeRailWaves, *, support_x, connection_vectors, connec
     resp_v = np.asarray(response_vectors).reshape(n, -1)
     support_type = np.asarray(support_type, int)
     nf, m = len(waves.frequencies_hz), conn.shape[1]
+    patch = float(patch_length)
+    if not patch >= 0:
+        raise ValueError(f"patch_length: must be >= 0 m, got {patch_length!r}")
     if len(support_x) > 1 and np.any(np.diff(support_x) <= 0):
         raise ValueError("support_x: must be strictly increasing")
     if impedances.ndim != 4 or impedances.shape[2:] != (m, m) or impedances.shape[1] % nf:
@@ -103,7 +110,7 @@ def solve_coupled(waves: FreeRailWaves, *, support_x, connection_vectors, connec
     def run(idx):
         return _solve_block(kappa[idx], a_conn[idx], b_conn[idx], a_resp[idx], b_exc[idx],
                             imp=impedances[:, idx], support_x=support_x, xi=xi,
-                            support_type=support_type, exc_x=exc_x, resp_x=resp_x)
+                            support_type=support_type, exc_x=exc_x, resp_x=resp_x, patch=patch)
 
     if len(blocks) == 1:
         return run(blocks[0])
@@ -112,20 +119,57 @@ def solve_coupled(waves: FreeRailWaves, *, support_x, connection_vectors, connec
     return np.concatenate(parts, axis=0)
 
 
-def _kernel(kappa, dist):
-    """exp(-i kappa |dist|): kappa (nf, nw), dist (...) -> (nf, nw, ...)."""
+def _kernel(kappa, dist, patch: float = 0.0):
+    """exp(-i kappa |dist|): kappa (nf, nw), dist (...) -> (nf, nw, ...); with ``patch`` > 0 its
+    average over a patch of that length at one end (a patched force and a point spring, or a
+    point spring force and a patched response): :func:`one_sided_patch_kernel`."""
+    if patch > 0:
+        return one_sided_patch_kernel(kappa, dist, patch)
     return np.exp(-1j * kappa.reshape(kappa.shape + (1,) * np.ndim(dist)) * np.abs(dist))
 
 
+def _phi1(w):
+    """(1 - exp(-w)) / w, 1 at w = 0 (expm1: no cancellation for small |w|)."""
+    safe = np.where(w == 0, 1.0, w)
+    return np.where(w == 0, 1.0, -np.expm1(-safe) / safe)
+
+
+def one_sided_patch_kernel(kappa, dist, patch: float):
+    """(1/l) int_{-l/2}^{l/2} exp(-i kappa |d + s|) ds for l = ``patch``, kappa (nf, nw), d (...)
+    -> (nf, nw, ...). Beyond the patch (|d| >= l/2) it is exp(-i kappa (|d| - l/2)) phi1(i kappa l)
+    = exp(-i kappa |d|) sinc(kappa l / 2); inside, (z1 phi1(i kappa z1) + z2 phi1(i kappa z2)) / l
+    with z = l/2 +- |d|, phi1(w) = (1 - exp(-w)) / w. Every exponential has modulus <= 1, so
+    strongly evanescent waves are as accurate as propagating ones."""
+    ell = float(patch)
+    k = kappa.reshape(kappa.shape + (1,) * np.ndim(dist))
+    d = np.abs(np.asarray(dist, float))
+    inside = d < ell / 2
+    di = np.minimum(d, ell / 2)
+    z1, z2 = ell / 2 + di, ell / 2 - di
+    with np.errstate(over="ignore", invalid="ignore"):
+        near = (z1 * _phi1(1j * k * z1) + z2 * _phi1(1j * k * z2)) / ell
+        far = np.exp(-1j * k * (np.maximum(d, ell / 2) - ell / 2)) * _phi1(1j * k * ell)
+    return np.where(inside, near, far)
+
+
+def _both_patch_kernel(kappa, dist, patch: float):
+    """The kernel between a patched force and a patched response (both of length ``patch``)."""
+    if patch <= 0:
+        return _kernel(kappa, dist)
+    dist = np.asarray(dist, float)
+    return axial_kernel(kappa, dist.ravel(), patch).reshape(kappa.shape + dist.shape)
+
+
 def _solve_block(kappa, a_conn, b_conn, a_resp, b_exc, *, imp, support_x, xi, support_type,
-                 exc_x, resp_x):
+                 exc_x, resp_x, patch=0.0):
     nf, nw = kappa.shape
     n_sup = len(support_x)
     # free-rail response to the external forces at the responses and at every spring DOF
-    u = np.einsum("fnr,fne,fnre->fre", a_resp, b_exc, _kernel(kappa, resp_x[:, None] - exc_x[None, :]))
+    u = np.einsum("fnr,fne,fnre->fre", a_resp, b_exc,
+                  _both_patch_kernel(kappa, resp_x[:, None] - exc_x[None, :], patch))
     if n_sup == 0:
         return u
-    g = _support_excitation(kappa, a_conn, b_exc, support_x, xi, exc_x)     # (nf, N, m, E)
+    g = _support_excitation(kappa, a_conn, b_exc, support_x, xi, exc_x, patch)     # (nf, N, m, E)
     local = np.einsum("fni,fnj,fnij->fij", a_conn, b_conn, _kernel(kappa, xi[:, None] - xi[None, :]))
     forces, q, out_right, out_left = _sweep(kappa, a_conn, b_conn, xi, support_x, imp,
                                             support_type, g, local)
@@ -136,25 +180,28 @@ def _solve_block(kappa, a_conn, b_conn, a_resp, b_exc, *, imp, support_x, xi, su
     offsets, which = np.unique(xi, return_inverse=True)
     which = which.ravel()
     kq = kappa[:, :q]
+    # a patched response beyond a support's springs: its average of exp(-i kappa x) (sinc factor)
+    a_far = a_resp[:, :q] * (np.exp(0.5j * kq * patch) * _phi1(1j * kq * patch))[..., None] \
+        if patch > 0 else a_resp[:, :q]
     for r, xr in enumerate(resp_x):
         near = np.flatnonzero(np.abs(support_x - xr) < near_range)
         if near.size:
             lo, hi = near[0] - 1, near[-1] + 1
-            e = _kernel(kappa, xr - support_x[near][:, None] - offsets[None, :])[..., which]
+            e = _kernel(kappa, xr - support_x[near][:, None] - offsets[None, :], patch)[..., which]
             u[:, r] -= np.einsum("fn,fnj,fnkj,fkje->fe", a_resp[:, :, r], b_conn, e, forces[:, near])
         else:
             lo = int(np.searchsorted(support_x, xr)) - 1
             hi = lo + 1
         if lo >= 0:
-            u[:, r] -= np.einsum("fn,fne->fe", a_resp[:, :q, r] * np.exp(-1j * kq * (xr - support_x[lo])),
+            u[:, r] -= np.einsum("fn,fne->fe", a_far[:, :, r] * np.exp(-1j * kq * (xr - support_x[lo])),
                                  out_right[:, lo])
         if hi < n_sup:
-            u[:, r] -= np.einsum("fn,fne->fe", a_resp[:, :q, r] * np.exp(-1j * kq * (support_x[hi] - xr)),
+            u[:, r] -= np.einsum("fn,fne->fe", a_far[:, :, r] * np.exp(-1j * kq * (support_x[hi] - xr)),
                                  out_left[:, hi])
     return u
 
 
-def _support_excitation(kappa, a_conn, b_exc, support_x, xi, exc_x):
+def _support_excitation(kappa, a_conn, b_exc, support_x, xi, exc_x, patch=0.0):
     """Free-rail response at every spring DOF to each external force, (nf, N, m, E).
 
     The q waves that reach the next support are summed over all supports; the strongly decaying
@@ -164,11 +211,11 @@ def _support_excitation(kappa, a_conn, b_exc, support_x, xi, exc_x):
     # the kernel depends on the spring DOF only through its offset: evaluate per distinct offset
     offsets, which = np.unique(xi, return_inverse=True)
     dist = support_x[:, None, None] + offsets[None, :, None] - exc_x[None, None, :]  # (N, L, E)
-    kern = _kernel(kappa[:, :q], dist)[:, :, :, which.ravel()]                         # (nf,q,N,m,E)
+    kern = _kernel(kappa[:, :q], dist, patch)[:, :, :, which.ravel()]                  # (nf,q,N,m,E)
     g = np.einsum("fni,fne,fnkie->fkie", a_conn[:, :q], b_exc[:, :q], kern)
-    near = np.flatnonzero(np.min(np.abs(dist), axis=(1, 2)) < gap + np.ptp(xi))
+    near = np.flatnonzero(np.min(np.abs(dist), axis=(1, 2)) < gap + np.ptp(xi) + patch)
     if q < kappa.shape[1] and near.size:
-        kern = _kernel(kappa[:, q:], dist[near])[:, :, :, which.ravel()]
+        kern = _kernel(kappa[:, q:], dist[near], patch)[:, :, :, which.ravel()]
         g[:, near] += np.einsum("fni,fne,fnkie->fkie", a_conn[:, q:], b_exc[:, q:], kern)
     return g
 

@@ -22,6 +22,7 @@ from track_dyn_ros.model import quad8
 from track_dyn_ros.model.beam_rail import RAIL_56E1, BeamRail, BeamSectionConstants, timoshenko_rail
 from track_dyn_ros.model.reprs import short_repr
 from track_dyn_ros.model.section import RailSection, pad_spring_layout, rail_56e1
+from track_dyn_ros.model.spec import check_pad_attachment
 from track_dyn_ros.model.waveguide import (DEFAULT_N_WAVES, FreeRailWaves, WaveguideMatrices,
                                            solve_free_waves)
 from track_dyn_ros.model.waveguide_fe import IsotropicMaterial, assemble_waveguide, node_dof
@@ -63,7 +64,7 @@ class RailModel(Protocol):
 
     def excitation_vector(self, direction, point: str | None = None) -> np.ndarray: ...
 
-    def pad_attachment(self, config: str = "three") -> PadAttachment: ...
+    def pad_attachment(self, config: str = "three", attachment: str = "node") -> PadAttachment: ...
 
 
 class _WavesMixin:
@@ -123,11 +124,41 @@ class FERail(_WavesMixin):
             v[node_dof(node, axis)] += w
         return v
 
-    def pad_attachment(self, config: str = "three") -> PadAttachment:
+    def pad_attachment(self, config: str = "three", attachment: str = "node") -> PadAttachment:
+        """The springs of pad layout ``config`` on the foot: ``attachment`` 'node' — each spring on
+        its foot node (a point load on the mesh); 'distributed' — each spring acts on the foot's
+        contact width it stands for (its tributary strip), its force spread over the foot nodes
+        under that strip and its rail-side displacement their average, both weighted by the
+        overlap of each node's tributary width with the strip (:func:`distributed_foot_weights`)."""
         nodes, weights = pad_spring_layout(self.section, config)
-        eye = np.eye(self.section.n_dofs)
+        check_pad_attachment(attachment)
+        if attachment == "node":
+            eye = np.eye(self.section.n_dofs)
+            return PadAttachment(y=self.section.nodes[nodes, 0].copy(), weights=weights,
+                                 vectors_y=eye[:, 3 * nodes + 1], vectors_z=eye[:, 3 * nodes + 2])
+        foot = self.section.node_sets["foot_bottom"]
+        share = distributed_foot_weights(self.section, self.section.nodes[nodes, 0])   # (n_foot, m)
+        vy = np.zeros((self.section.n_dofs, len(nodes)))
+        vz = np.zeros_like(vy)
+        vy[3 * foot + 1] = share
+        vz[3 * foot + 2] = share
         return PadAttachment(y=self.section.nodes[nodes, 0].copy(), weights=weights,
-                             vectors_y=eye[:, 3 * nodes + 1], vectors_z=eye[:, 3 * nodes + 2])
+                             vectors_y=vy, vectors_z=vz)
+
+
+def distributed_foot_weights(section: RailSection, spring_y) -> np.ndarray:
+    """Shares (n_foot, m) of each foot-underside node (``node_sets['foot_bottom']`` order) in the
+    springs at ``spring_y`` (m, increasing): spring j stands for its tributary strip of the foot
+    (from half-way to its neighbours, or the foot edge); node i for its own tributary strip; the
+    share is the overlap of the two, normalised per spring (each column sums to 1)."""
+    spring_y = np.asarray(spring_y, float)
+    half = section.foot_width / 2
+    strips = np.concatenate([[-half], 0.5 * (spring_y[1:] + spring_y[:-1]), [half]])
+    node_edges = np.concatenate([[-half], np.cumsum(section.foot_tributary_widths) - half])
+    lo = np.maximum(node_edges[:-1, None], strips[None, :-1])
+    hi = np.minimum(node_edges[1:, None], strips[None, 1:])
+    overlap = np.clip(hi - lo, 0.0, None)
+    return overlap / overlap.sum(axis=0, keepdims=True)
 
 
 def surface_patch_weights(nodes: np.ndarray, elements: np.ndarray, centre_node: int,
@@ -202,7 +233,11 @@ class BeamRailModel(_WavesMixin):
         y, z = self.section.nodes[int(self.section.node_sets[name][0])]
         return self.beam.point_vector(y, z, _axis(direction))
 
-    def pad_attachment(self, config: str = "three") -> PadAttachment:
+    def pad_attachment(self, config: str = "three", attachment: str = "node") -> PadAttachment:
+        """The springs of ``config`` at their foot points. ``attachment`` is accepted for the
+        interface only: a beam's section is rigid, so a spring spread over a strip of the foot
+        acts as the same point load at the strip's tributary point (no local compliance)."""
+        check_pad_attachment(attachment)
         nodes, weights = pad_spring_layout(self.section, config)
         pts = self.section.nodes[nodes]
         vy = self._vectors(pts, "y")

@@ -20,10 +20,25 @@ from track_dyn_ros.model.kinds import rail_kind, sleeper_kind
 from track_dyn_ros.model.parameters import TrackParameters
 from track_dyn_ros.model.waveguide import DEFAULT_N_WAVES
 
-__all__ = ["ModelSpec", "BaselineSpec", "PAD_CONFIGURATIONS"]
+__all__ = ["ModelSpec", "BaselineSpec", "PAD_CONFIGURATIONS", "PAD_ATTACHMENTS", "CONTACT_PATCH_M"]
 
 #: Pad layouts across the foot (§4.3): see section.pad_spring_layout.
 PAD_CONFIGURATIONS = ("one", "three", "three_edges", "all")
+#: How the pad springs attach to an FE rail's foot (FERail.pad_attachment; the beam ignores it).
+PAD_ATTACHMENTS = ("node", "distributed")
+#: Size (m) of the square contact patch of hammer tip and accelerometer base on the rail head:
+#: a hammer tip of 10-25 mm diameter and an accelerometer base of 15-25 mm (docs/track.md).
+CONTACT_PATCH_M = 0.020
+
+
+def check_pad_attachment(value) -> None:
+    if value not in PAD_ATTACHMENTS:
+        raise ValueError(f"pad_attachment: one of {PAD_ATTACHMENTS}, got {value!r}")
+
+
+def check_contact_patch(value) -> None:
+    if not isinstance(value, (int, float)) or not 0 <= value <= 0.1:
+        raise ValueError(f"contact_patch_m: a size in [0, 0.1] m (0: point load), got {value!r}")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -34,7 +49,10 @@ class ModelSpec:
     sleeper: registered sleeper kind ('flexible', §2.4; 'mass', §4.1); pad_config: spring layout
     across the foot ('three', 'one', 'three_edges', 'all'); pad_lines: lines of springs along the
     rail; n_sleepers: supports modelled (None: the parameters' n_sleepers, 131 for the presets);
-    n_waves: waves in the residue sum (None: all); effects: names of model extensions switched on
+    n_waves: waves in the residue sum (None: all); pad_attachment: 'node' (each pad spring on a
+    foot node) or 'distributed' (spread over the foot width it stands for, by tributary width);
+    contact_patch_m: size (m) of the square head patch over which force and response are spread
+    (0: a node); both matter for the FE rail only; effects: names of model extensions switched on
     (in order); effect_values: their own parameters, ((name, value), ...) — missing ones take the
     effect's start value.
     """
@@ -46,6 +64,8 @@ class ModelSpec:
     pad_lines: int = 1
     n_sleepers: int | None = None
     n_waves: int | None = DEFAULT_N_WAVES
+    pad_attachment: str = "node"
+    contact_patch_m: float = 0.0
     effects: tuple[str, ...] = ()
     effect_values: tuple[tuple[str, float], ...] = ()
 
@@ -58,6 +78,8 @@ class ModelSpec:
             raise ValueError(f"pad_lines: an integer >= 1 (got {self.pad_lines!r})")
         if self.n_sleepers is not None and self.n_sleepers < 1:
             raise ValueError(f"n_sleepers: at least 1 (got {self.n_sleepers})")
+        check_pad_attachment(self.pad_attachment)
+        check_contact_patch(self.contact_patch_m)
         if self.n_waves is not None and self.n_waves < 1:
             raise ValueError(f"n_waves: at least 1 or None for all (got {self.n_waves})")
         object.__setattr__(self, "effects", tuple(self.effects))
@@ -149,7 +171,8 @@ class ModelSpec:
         return TrackModel.from_parameters(params, direction, rail=self.rail, sleeper=self.sleeper,
                                           mesh=self.mesh, pad_config=self.pad_config,
                                           pad_lines=self.pad_lines, n_sleepers=self.n_sleepers,
-                                          n_waves=self.n_waves)
+                                          n_waves=self.n_waves, pad_attachment=self.pad_attachment,
+                                          contact_patch_m=self.contact_patch_m)
 
     def supports(self, template, params: TrackParameters) -> list:
         """The supports of ``template`` with the pads and sleepers (on their ballast) of ``params``."""

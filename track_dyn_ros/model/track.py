@@ -23,7 +23,7 @@ from track_dyn_ros.model.kinds import rail_kind, sleeper_kind
 from track_dyn_ros.model.parameters import TrackParameters, _axis_name, load_preset
 from track_dyn_ros.model.rail import RailModel
 from track_dyn_ros.model.reprs import compact_track_repr, frequency_span, short_repr
-from track_dyn_ros.model.spec import PAD_CONFIGURATIONS, ModelSpec
+from track_dyn_ros.model.spec import PAD_CONFIGURATIONS, ModelSpec, check_contact_patch, check_pad_attachment
 from track_dyn_ros.model.waveguide import DEFAULT_N_WAVES, FreeRailWaves, default_frequencies
 
 
@@ -47,6 +47,11 @@ class TrackModel:
     0.18 m pad). rail_seat_position: m from the sleeper end to the rail centre; track +y points
     along the sleeper towards its centre. n_waves: waves in the residue sum (Eq. 15).
     sleeper_spacing: nominal spacing (m), used to place mid-span excitations and EN 15461 points.
+    pad_attachment: 'node' (each spring on one foot node) or 'distributed' (each spring spread
+    over the foot's contact width it stands for, by tributary width; FE rail only).
+    contact_patch_m: 0 (point force and response) or the size l (m) of a square contact patch on
+    the head over which the hammer force is spread and the responses averaged (l across the
+    surface, l along x; FE rail only: a beam's point loads carry no local compliance).
     """
 
     rail: RailModel
@@ -59,6 +64,8 @@ class TrackModel:
     n_waves: int | None = DEFAULT_N_WAVES
     sleeper_spacing: float = 0.6
     description: str = ""
+    pad_attachment: str = "node"
+    contact_patch_m: float = 0.0
     _cache: dict = field(default_factory=dict, repr=False)
 
     def __repr__(self) -> str:
@@ -70,6 +77,8 @@ class TrackModel:
             raise ValueError(f"pad_config: one of {PAD_CONFIGURATIONS}, got {self.pad_config!r}")
         if self.pad_lines < 1:
             raise ValueError("pad_lines: must be >= 1")
+        check_pad_attachment(self.pad_attachment)
+        check_contact_patch(self.contact_patch_m)
         object.__setattr__(self, "supports",
                            tuple(sorted(self.supports, key=lambda s: s.position)))
 
@@ -95,6 +104,7 @@ class TrackModel:
         return cls(rail=rail_model, supports=supports, direction=direction, pad_config=spec.pad_config,
                    pad_lines=spec.pad_lines, rail_seat_position=params.rail_seat_position,
                    n_waves=spec.n_waves, sleeper_spacing=params.sleeper_spacing,
+                   pad_attachment=spec.pad_attachment, contact_patch_m=spec.contact_patch_m,
                    description=f"{params.name}: {rail_model.description}, {spec.sleeper} sleepers, "
                                f"pad '{spec.pad_config}' x{spec.pad_lines}")
 
@@ -119,7 +129,7 @@ class TrackModel:
     def _connections(self):
         key = ("connections",)
         if key not in self._cache:
-            att = self.rail.pad_attachment(self.pad_config)
+            att = self.rail.pad_attachment(self.pad_config, self.pad_attachment)
             offsets = (np.arange(self.pad_lines) - (self.pad_lines - 1) / 2) * self.pad_line_spacing
             vy = np.concatenate([att.vectors_y] * self.pad_lines, axis=1)
             vz = np.concatenate([att.vectors_z] * self.pad_lines, axis=1)
@@ -129,6 +139,20 @@ class TrackModel:
             self._cache[key] = (np.column_stack([vy, vz]), np.concatenate([xi_points, xi_points]),
                                 y_points, w_points)
         return self._cache[key]
+
+    @property
+    def patch_length(self) -> float:
+        """Axial length (m) of the contact patch the coupled solve uses: ``contact_patch_m`` on an
+        FE rail, 0 on a beam rail (its point loads are exact)."""
+        return float(self.contact_patch_m) if hasattr(self.rail, "patch_vector") else 0.0
+
+    def load_vector(self, direction: str, point: str | None = None) -> np.ndarray:
+        """Rail DOF vector of the hammer force (and of the averaged response) in ``direction`` at
+        ``point`` (default: head centre vertically, head side laterally): the contact patch's
+        consistent nodal weights across the surface (summing to 1) if it has one, else the node."""
+        if self.patch_length > 0:
+            return self.rail.patch_vector(direction, self.patch_length, point)
+        return self.rail.excitation_vector(direction, point)
 
     def _impedances(self, freqs: np.ndarray):
         """Z = (alpha_p + alpha_s)^-1 per distinct (pad, sleeper) pair, and each support's type."""
@@ -159,8 +183,8 @@ class TrackModel:
         freqs = np.asarray(frequencies_hz, float)
         ed = excitation_direction or self.direction
         rd = response_direction or ed
-        f_vec = self.rail.excitation_vector(ed, excitation_point)
-        r_vec = self.rail.excitation_vector(rd, response_point)
+        f_vec = self.load_vector(ed, excitation_point)
+        r_vec = self.load_vector(rd, response_point)
         exc_x = np.atleast_1d(np.asarray(excitation_x, float))
         resp_x = np.atleast_1d(np.asarray(response_x, float))
         conn, xi, _, _ = self._connections()
@@ -169,7 +193,8 @@ class TrackModel:
                             connection_vectors=conn, connection_offsets=xi,
                             impedances=impedances, support_type=support_type,
                             excitation_x=exc_x, excitation_vectors=np.column_stack([f_vec] * len(exc_x)),
-                            response_x=resp_x, response_vectors=np.column_stack([r_vec] * len(resp_x)))
+                            response_x=resp_x, response_vectors=np.column_stack([r_vec] * len(resp_x)),
+                            patch_length=self.patch_length)
         return out[..., 0] if np.ndim(excitation_x) == 0 else out
 
     def evaluate(self, frequencies_hz=None, positions_in_spans=EN15461_POSITIONS_IN_SPANS
@@ -197,14 +222,15 @@ class TrackModel:
                                for c in unique])                           # (T, P nf, m, m)
         xm, xs = self.mid_span_x(), self.above_sleeper_x()
         positions = np.asarray(positions_in_spans, float) * self.sleeper_spacing
-        f_vec = self.rail.excitation_vector(self.direction)
+        f_vec = self.load_vector(self.direction)
         resp_x = np.concatenate([xm + positions, [xs]])
         conn, xi, _, _ = self._connections()
         alpha = solve_coupled(self.waves(freqs), support_x=x, connection_vectors=conn,
                               connection_offsets=xi, impedances=impedances,
                               support_type=support_type.ravel(), excitation_x=np.array([xm, xs]),
                               excitation_vectors=np.column_stack([f_vec, f_vec]), response_x=resp_x,
-                              response_vectors=np.column_stack([f_vec] * len(resp_x)))
+                              response_vectors=np.column_stack([f_vec] * len(resp_x)),
+                              patch_length=self.patch_length)
         iw = 2j * np.pi * freqs
         out = []
         for p in range(len(variants)):
