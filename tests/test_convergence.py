@@ -1,0 +1,167 @@
+"""Converged coupling of the FE rail (issue 11 item 4): the pad attached over the foot's contact
+width and the hammer force / response over a contact patch on the head.
+
+Cheap checks of the construction (tributary weights, unit patch force, the l -> 0 limit, the
+one-sided patch kernel against quadrature, reciprocity, the beam rail unaffected) and, marked
+slow, the convergence criteria measured by bench/bench_convergence.py (docs/track.md,
+"Converged coupling").
+"""
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from track_dyn_ros.model.coupling import one_sided_patch_kernel
+from track_dyn_ros.model.rail import FERail, distributed_foot_weights
+from track_dyn_ros.model.spec import CONTACT_PATCH_M, ModelSpec
+from track_dyn_ros.model.track import TrackModel
+from track_dyn_ros.model.waveguide_fe import node_dof
+
+LAYOUTS = ("one", "three", "three_edges", "all")
+FREQS = np.array([90.0, 480.0, 1500.0, 4000.0])
+
+
+@pytest.fixture(scope="module")
+def mesh1():
+    return FERail.rail_56e1(mesh="mesh1")
+
+
+def small_track(direction="vertical", **fields) -> TrackModel:
+    return TrackModel.from_preset("track_a", direction, n_sleepers=15, **fields)
+
+
+# ------------------------------------------------------------------ pad over the contact width
+@pytest.mark.parametrize("layout", LAYOUTS)
+@pytest.mark.parametrize("mesh", ["mesh1", "mesh2"])
+def test_distributed_pad_weights_sum_to_one_and_conserve_the_pad_stiffness(layout, mesh):
+    rail = FERail.rail_56e1(mesh=mesh)
+    foot = rail.section.node_sets["foot_bottom"]
+    node = rail.pad_attachment(layout)
+    dist = rail.pad_attachment(layout, "distributed")
+    # the same springs (positions across the foot, stiffness shares summing to 1) ...
+    assert np.array_equal(dist.y, node.y) and np.array_equal(dist.weights, node.weights)
+    assert dist.weights.sum() == pytest.approx(1.0, abs=1e-14)
+    for vec, axis in ((dist.vectors_y, "y"), (dist.vectors_z, "z")):
+        # ... each spread over foot nodes only, non-negative shares summing to 1 per spring
+        assert np.all(vec >= 0)
+        assert np.allclose(vec.sum(axis=0), 1.0, atol=1e-14)
+        rows = np.flatnonzero(np.any(vec != 0, axis=1))
+        assert set(rows) <= {node_dof(int(n), axis) for n in foot}
+        # a rigid translation of the foot deflects every spring equally: total stiffness conserved
+        translation = np.zeros(rail.section.n_dofs)
+        translation[[node_dof(int(n), axis) for n in foot]] = 1.0
+        assert dist.weights @ (vec.T @ translation) == pytest.approx(1.0, abs=1e-14)
+    # every foot node's tributary width is shared out completely over the springs
+    widths = rail.section.foot_tributary_widths
+    share = distributed_foot_weights(rail.section, dist.y)
+    assert np.allclose(share @ (dist.weights * rail.section.foot_width), widths, rtol=1e-12)
+
+
+def test_distributed_pad_weights_of_the_paper_layout():
+    """'three' on mesh1: the centre spring's strip (-24.9..24.9 mm) covers the nodes at 0 and +-20
+    mm fully and +-34.9 mm partly; the outer ones the rest; 'all' is the nodal layout itself."""
+    rail = FERail.rail_56e1(mesh="mesh1")
+    sec = rail.section
+    share = distributed_foot_weights(sec, rail.pad_attachment("three").y)
+    y = sec.nodes[sec.node_sets["foot_bottom"], 0]
+    centre = share[:, 1]
+    assert np.all(centre[np.abs(y) > 0.04] == 0)
+    assert np.all(centre[np.abs(y) <= 0.021] > 0)
+    assert np.allclose(share[:, 0], share[::-1, 2])                       # mirror symmetry
+    all_dist = rail.pad_attachment("all", "distributed").vectors_z
+    assert np.allclose(all_dist, rail.pad_attachment("all").vectors_z, atol=1e-15)
+
+
+def test_pad_lines_share_the_distributed_pad():
+    model = small_track(pad_lines=3, pad_attachment="distributed")
+    conn, xi, y, w = model._connections()
+    assert w.sum() == pytest.approx(1.0)
+    assert np.allclose(conn.sum(axis=0), 1.0)
+    assert sorted(set(np.round(xi, 6))) == [-0.06, 0.0, 0.06]
+
+
+# ------------------------------------------------------------------ contact patch
+@pytest.mark.parametrize("direction", ["vertical", "lateral"])
+@pytest.mark.parametrize("size", [0.01, 0.02, 0.03])
+def test_patch_force_is_a_unit_force_on_the_head(mesh1, direction, size):
+    model = small_track(direction, contact_patch_m=size)
+    v = model.load_vector(direction)
+    axis = "z" if direction == "vertical" else "y"
+    dofs = np.flatnonzero(v)
+    # consistent nodal forces of a uniform pressure (a corner node of a partly covered quadratic
+    # edge may carry a small negative share): resultant exactly 1
+    assert v.sum() == pytest.approx(1.0, abs=1e-14)
+    assert {d % 3 for d in dofs} == {1 if axis == "y" else 2}            # only the direction's axis
+    assert len(dofs) >= 3                                                 # spread over several nodes
+    # nodes within the patch only: |p - centre| <= size / 2
+    sec = mesh1.section
+    centre = sec.nodes[sec.node_sets["head_top_centre" if axis == "z" else "head_side"][0]]
+    assert np.all(np.hypot(*(sec.nodes[dofs // 3] - centre).T) <= size / 2 + 0.02)
+    # along x the patch has unit resultant too: its kernel is 1 for a non-decaying wave
+    assert one_sided_patch_kernel(np.array([[1e-12 + 0j]]), np.array([0.0, 0.3]), size) == \
+        pytest.approx(np.ones((1, 1, 2)))
+
+
+def test_one_sided_patch_kernel_against_quadrature():
+    ell = 0.02
+    kappa = np.array([[0.5 - 0.001j, 40 - 0.2j, 60 - 3j, 1e-3 - 300j, 20 - 1000j, 5 - 2e4j]])
+    d = np.array([0.0, 0.004, 0.0099, 0.01, 0.0101, 0.03, 0.6, -0.005])
+    closed = one_sided_patch_kernel(kappa, d, ell)
+    g, gw = np.polynomial.legendre.leggauss(200)
+    quad = np.zeros_like(closed)
+    for j, dd in enumerate(d):
+        breaks = np.unique(np.clip([-ell / 2, -dd, ell / 2], -ell / 2, ell / 2))
+        for lo, hi in zip(breaks[:-1], breaks[1:]):
+            s = 0.5 * (hi - lo) * g + 0.5 * (hi + lo)
+            quad[..., j] += np.exp(-1j * kappa[..., None] * np.abs(dd + s)) @ (0.5 * (hi - lo) * gw / ell)
+    assert np.allclose(closed, quad, rtol=1e-10, atol=1e-14)
+
+
+@pytest.mark.parametrize("direction", ["vertical", "lateral"])
+def test_a_vanishing_patch_reduces_to_the_node_result(direction):
+    point = small_track(direction, pad_attachment="distributed")
+    tiny = replace(point, contact_patch_m=1e-7, _cache={})
+    a, b = point.evaluate(FREQS), tiny.evaluate(FREQS)
+    for name in ("point_mobility_mid_span", "point_mobility_above_sleeper"):
+        assert np.allclose(getattr(b, name), getattr(a, name), rtol=1e-4)
+    assert np.allclose(b.transfer_receptance, a.transfer_receptance, rtol=1e-4,
+                       atol=1e-6 * np.abs(a.transfer_receptance).max())
+    # and a real patch is not the node result at 4 kHz (all waves: the point load's local compliance)
+    node = replace(point, n_waves=None, _cache={}).evaluate(FREQS)
+    patched = replace(point, n_waves=None, contact_patch_m=CONTACT_PATCH_M, _cache={}).evaluate(FREQS)
+    assert abs(20 * np.log10(abs(patched.point_mobility_mid_span[-1] / node.point_mobility_mid_span[-1]))) > 3.0
+
+
+@pytest.mark.parametrize("direction", ["vertical", "lateral"])
+def test_transfer_receptances_with_the_patch_are_reciprocal(direction):
+    """Force over a patch at x_a, response averaged over the same patch at x_b, and back: equal
+    (Maxwell-Betti), for points above a sleeper (the patch over the pad springs), near it and at
+    mid-span."""
+    model = small_track(direction, pad_attachment="distributed", contact_patch_m=0.02, pad_lines=3)
+    xs = model.above_sleeper_x()
+    x = np.array([xs, xs + 0.005, xs + 0.06, model.mid_span_x(), model.mid_span_x() + 1.2])
+    alpha = model.receptance(FREQS, excitation_x=x, response_x=x)          # (nf, R, E)
+    assert np.allclose(alpha, np.swapaxes(alpha, 1, 2), rtol=1e-8, atol=1e-10 * np.abs(alpha).max())
+
+
+def test_beam_rail_is_unaffected_by_attachment_and_patch():
+    beam = small_track(rail="beam", sleeper="mass")
+    other = small_track(rail="beam", sleeper="mass", pad_attachment="distributed", contact_patch_m=0.02)
+    a, b = beam.evaluate(FREQS), other.evaluate(FREQS)
+    assert other.patch_length == 0.0
+    assert np.array_equal(a.point_mobility_mid_span, b.point_mobility_mid_span)
+    assert np.array_equal(a.transfer_receptance, b.transfer_receptance)
+
+
+def test_spec_fields_are_validated_by_name():
+    with pytest.raises(ValueError, match="pad_attachment"):
+        ModelSpec(pad_attachment="glued")
+    with pytest.raises(ValueError, match="contact_patch_m"):
+        ModelSpec(contact_patch_m=-0.01)
+    with pytest.raises(ValueError, match="contact_patch_m"):
+        ModelSpec(contact_patch_m="20 mm")
+    spec = ModelSpec(pad_attachment="distributed", contact_patch_m=0.01)
+    model = TrackModel.from_preset("track_a", "vertical", spec, n_sleepers=5)
+    assert (model.pad_attachment, model.contact_patch_m) == ("distributed", 0.01)
