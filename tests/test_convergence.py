@@ -121,7 +121,7 @@ def test_one_sided_patch_kernel_against_quadrature():
 
 @pytest.mark.parametrize("direction", ["vertical", "lateral"])
 def test_a_vanishing_patch_reduces_to_the_node_result(direction):
-    point = small_track(direction, pad_attachment="distributed")
+    point = small_track(direction, pad_attachment="distributed", contact_patch_m=0.0)
     tiny = replace(point, contact_patch_m=1e-7, _cache={})
     a, b = point.evaluate(FREQS), tiny.evaluate(FREQS)
     for name in ("point_mobility_mid_span", "point_mobility_above_sleeper"):
@@ -155,6 +155,18 @@ def test_beam_rail_is_unaffected_by_attachment_and_patch():
     assert np.array_equal(a.transfer_receptance, b.transfer_receptance)
 
 
+def test_the_default_fe_model_is_the_converged_one():
+    """Default: pads over the foot width, a 20 mm patch, all waves (the measurements of
+    docs/track.md "Converged coupling"); the paper's model is one ModelSpec away."""
+    spec = ModelSpec()
+    assert (spec.pad_attachment, spec.contact_patch_m, spec.n_waves) == ("distributed", 0.02, None)
+    model = TrackModel.from_preset("track_a", "vertical", n_sleepers=5)
+    assert (model.pad_attachment, model.patch_length, model.n_waves) == ("distributed", 0.02, None)
+    paper = TrackModel.from_preset("track_a", "vertical", n_sleepers=5, pad_attachment="node",
+                                   contact_patch_m=0.0, n_waves=30)
+    assert paper.patch_length == 0.0 and paper.n_waves == 30
+
+
 def test_spec_fields_are_validated_by_name():
     with pytest.raises(ValueError, match="pad_attachment"):
         ModelSpec(pad_attachment="glued")
@@ -165,3 +177,116 @@ def test_spec_fields_are_validated_by_name():
     spec = ModelSpec(pad_attachment="distributed", contact_patch_m=0.01)
     model = TrackModel.from_preset("track_a", "vertical", spec, n_sleepers=5)
     assert (model.pad_attachment, model.contact_patch_m) == ("distributed", 0.01)
+
+
+# ------------------------------------------------------------------ convergence criteria (slow)
+# Track A, FE rail + flexible sleepers, pad 'three' attached over the foot width, 20 mm patch;
+# 8 ln-f steps per band 50 Hz-5 kHz (the grid of bench/bench_convergence.py's tables).
+SLOW_INTERVALS = 8
+
+
+@pytest.fixture(scope="module")
+def converged_responses():
+    """{(direction, mesh, n_waves): TrackResponse} and the bands, from one eigen-solve per mesh."""
+    import importlib.util
+    from pathlib import Path
+    spec = importlib.util.spec_from_file_location(
+        "bench_convergence", Path(__file__).resolve().parents[1] / "bench" / "bench_convergence.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    from track_dyn_ros.model.band_grid import band_grid
+    from track_dyn_ros.model.decay import third_octave_bands
+    bands = third_octave_bands(50.0, 5000.0, base=10)
+    freqs = band_grid(bands[1], bands[2], SLOW_INTERVALS)
+    out = {"bench": bench, "bands": bands, "freqs": freqs}
+    for direction in ("vertical", "lateral"):
+        for mesh in ("mesh1", "mesh2"):
+            base = TrackModel.from_preset("track_a", direction, mesh=mesh)
+            rail = bench.AllWavesRail(base.rail)
+            model = replace(base, rail=rail, pad_attachment="distributed", contact_patch_m=CONTACT_PATCH_M,
+                            n_waves=None, _cache={})
+            out[direction, mesh, None] = bench.evaluate(model, freqs, 24)
+            out[direction, mesh, "cut_on"] = bench.first_cut_on(base.rail)
+            if mesh == "mesh1":
+                for n in (30, 190):
+                    out[direction, mesh, n] = bench.evaluate(replace(model, n_waves=n, _cache={}), freqs, 24)
+            rail._memo.clear()
+    return out
+
+
+def _waves_check(r, direction, n):
+    c = r["bench"].compare(r[direction, "mesh1", n], r[direction, "mesh1", None], r["bands"])
+    assert c["decay_db"] <= 0.2, c
+    assert max(c["line_mid_span_db"], c["line_above_sleeper_db"]) <= 0.5, c
+    assert c["transfer_db"] <= 0.5, c
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("direction", ["vertical", "lateral"])
+def test_190_waves_are_converged_against_all_waves(converged_responses, direction):
+    """(a) on mesh1: 190 of its 207 waves against all, measured max 0.04 / 0.03 dB decay,
+    0.06 / 0.05 dB point mobility, 0.12 / 0.09 dB transfers (vertical / lateral); 170 waves fail
+    vertically (0.46 dB decay at 4 kHz). docs/track.md, "Converged coupling"."""
+    _waves_check(converged_responses, direction, 190)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
+    "30 waves (the paper's choice, the package's default before issue 11) drop local compliance of the 20 mm patch "
+    "and of the pad strips that the evanescent waves carry: 4.4 / 1.6 dB decay (4 kHz), 5.8 / 2.7 dB "
+    "point mobility (4.3 kHz) vertical / lateral against all waves. docs/track.md."))
+@pytest.mark.parametrize("direction", ["vertical", "lateral"])
+def test_paper_30_waves_converged_against_all_waves(converged_responses, direction):
+    _waves_check(converged_responses, direction, 30)
+
+
+def _mesh_limits(r, direction):
+    freqs, (centres, lower, upper) = r["freqs"], r["bands"]
+    if direction == "vertical":
+        line_limit, band_limit = 4500.0, 4000.0
+    else:
+        line_limit = band_limit = 0.95 * min(r[direction, m, "cut_on"] for m in ("mesh1", "mesh2"))
+    return (freqs >= 50.0) & (freqs <= line_limit), upper <= band_limit * (1 + 1e-9)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("direction", ["vertical", "lateral"])
+def test_mesh1_and_mesh2_decay_rates_agree(converged_responses, direction):
+    """(b)/(c) decay: mesh1 vs mesh2, all waves, per band 50 Hz-4 kHz (vertical) / to 1.25 kHz
+    (lateral, 0.95 x the lower first cut-on 1821 Hz): measured 0.12 / 0.19 dB (node-attached
+    pads without patch: 7.6 / 0.9 dB)."""
+    r = converged_responses
+    lines, bands = _mesh_limits(r, direction)
+    c = r["bench"].compare(r[direction, "mesh1", None], r[direction, "mesh2", None], r["bands"], lines, bands)
+    assert c["decay_db"] <= 0.2, c
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("direction", ["vertical", "lateral"])
+def test_mesh1_and_mesh2_band_point_mobilities_agree(converged_responses, direction):
+    """The closest well-posed form of the per-line criterion below: the point mobilities' band
+    averages (|Y|^2, the quantity the decay rate and a fit use) within 0.5 dB per band, mesh1 vs
+    mesh2, over the same bands."""
+    from track_dyn_ros.model.decay import band_energy_average
+    r = converged_responses
+    _, bands = _mesh_limits(r, direction)
+    _, lower, upper = r["bands"]
+    for where in ("mid_span", "above_sleeper"):
+        e1, e2 = (band_energy_average(r["freqs"], np.abs(getattr(r[direction, m, None], f"point_mobility_{where}"))[None] ** 2,
+                                      lower, upper)[0] for m in ("mesh1", "mesh2"))
+        diff = np.abs(10 * np.log10(e1 / e2))[bands]
+        assert np.max(diff) <= 0.5, (where, diff)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
+    "Per line, mesh1 and mesh2 differ by 1.11 dB vertically (3.35 kHz) and 1.04 dB laterally "
+    "(613 Hz, the torsional pinned-pinned peak): the two meshes' free-rail resonances are a few "
+    "tenths of a per cent apart, which moves lightly damped peaks and dips by more than a line's "
+    "tolerance (docs/track.md)."))
+@pytest.mark.parametrize("direction", ["vertical", "lateral"])
+def test_mesh1_and_mesh2_point_mobilities_agree_per_line(converged_responses, direction):
+    r = converged_responses
+    lines, bands = _mesh_limits(r, direction)
+    c = r["bench"].compare(r[direction, "mesh1", None], r[direction, "mesh2", None], r["bands"], lines, bands)
+    assert max(c["line_mid_span_db"], c["line_above_sleeper_db"]) <= 0.5, c

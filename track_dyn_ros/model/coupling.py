@@ -141,23 +141,33 @@ def one_sided_patch_kernel(kappa, dist, patch: float):
     with z = l/2 +- |d|, phi1(w) = (1 - exp(-w)) / w. Every exponential has modulus <= 1, so
     strongly evanescent waves are as accurate as propagating ones."""
     ell = float(patch)
-    k = kappa.reshape(kappa.shape + (1,) * np.ndim(dist))
     d = np.abs(np.asarray(dist, float))
+    k = kappa.reshape(kappa.shape + (1,) * d.ndim)
+    factor = _phi1(1j * kappa * ell).reshape(k.shape)
+    out = np.exp(-1j * k * (np.maximum(d, ell / 2) - ell / 2)) * factor
     inside = d < ell / 2
-    di = np.minimum(d, ell / 2)
-    z1, z2 = ell / 2 + di, ell / 2 - di
-    with np.errstate(over="ignore", invalid="ignore"):
-        near = (z1 * _phi1(1j * k * z1) + z2 * _phi1(1j * k * z2)) / ell
-        far = np.exp(-1j * k * (np.maximum(d, ell / 2) - ell / 2)) * _phi1(1j * k * ell)
-    return np.where(inside, near, far)
+    if np.any(inside):
+        z1, z2 = ell / 2 + d[inside], ell / 2 - d[inside]
+        kk = kappa[..., None]
+        out[..., inside] = (z1 * _phi1(1j * kk * z1) + z2 * _phi1(1j * kk * z2)) / ell
+    return out
 
 
 def _both_patch_kernel(kappa, dist, patch: float):
-    """The kernel between a patched force and a patched response (both of length ``patch``)."""
+    """The kernel between a patched force and a patched response (both of length ``patch``):
+    exp(-i kappa (|d| - l)) phi1(i kappa l)^2 = exp(-i kappa |d|) sinc^2(kappa l / 2) for |d| >= l,
+    the closed form of :func:`~track_dyn_ros.model.waveguide.axial_kernel` within the patch."""
     if patch <= 0:
         return _kernel(kappa, dist)
-    dist = np.asarray(dist, float)
-    return axial_kernel(kappa, dist.ravel(), patch).reshape(kappa.shape + dist.shape)
+    ell = float(patch)
+    d = np.abs(np.asarray(dist, float))
+    k = kappa.reshape(kappa.shape + (1,) * d.ndim)
+    factor = (_phi1(1j * kappa * ell) ** 2).reshape(k.shape)
+    out = np.exp(-1j * k * (np.maximum(d, ell) - ell)) * factor
+    inside = d < ell
+    if np.any(inside):
+        out[..., inside] = axial_kernel(kappa, d[inside], ell)
+    return out
 
 
 def _solve_block(kappa, a_conn, b_conn, a_resp, b_exc, *, imp, support_x, xi, support_type,
@@ -188,7 +198,9 @@ def _solve_block(kappa, a_conn, b_conn, a_resp, b_exc, *, imp, support_x, xi, su
         if near.size:
             lo, hi = near[0] - 1, near[-1] + 1
             e = _kernel(kappa, xr - support_x[near][:, None] - offsets[None, :], patch)[..., which]
-            u[:, r] -= np.einsum("fn,fnj,fnkj,fkje->fe", a_resp[:, :, r], b_conn, e, forces[:, near])
+            # contracted pairwise: a single 4-operand einsum would loop over every index at once
+            seen = np.einsum("fnj,fnkj->fkj", a_resp[:, :, r, None] * b_conn, e)
+            u[:, r] -= np.einsum("fkj,fkje->fe", seen, forces[:, near])
         else:
             lo = int(np.searchsorted(support_x, xr)) - 1
             hi = lo + 1

@@ -18,9 +18,8 @@ from typing import Any, Mapping
 
 from track_dyn_ros.model.kinds import rail_kind, sleeper_kind
 from track_dyn_ros.model.parameters import TrackParameters
-from track_dyn_ros.model.waveguide import DEFAULT_N_WAVES
 
-__all__ = ["ModelSpec", "BaselineSpec", "PAD_CONFIGURATIONS", "PAD_ATTACHMENTS", "CONTACT_PATCH_M"]
+__all__ = ["ModelSpec", "BaselineSpec", "PAD_CONFIGURATIONS", "PAD_ATTACHMENTS", "CONTACT_PATCH_M", "COUPLED_N_WAVES"]
 
 #: Pad layouts across the foot (§4.3): see section.pad_spring_layout.
 PAD_CONFIGURATIONS = ("one", "three", "three_edges", "all")
@@ -29,6 +28,15 @@ PAD_ATTACHMENTS = ("node", "distributed")
 #: Size (m) of the square contact patch of hammer tip and accelerometer base on the rail head:
 #: a hammer tip of 10-25 mm diameter and an accelerometer base of 15-25 mm (docs/track.md).
 CONTACT_PATCH_M = 0.020
+
+
+#: Waves in the coupled model's residue sum: all (None). With the pad over the foot width and the
+#: 20 mm patch, mesh 1 needs 190 of its 207 waves for 0.2 dB decay / 0.5 dB point mobility
+#: against all, 30 miss up to 4.4 / 5.8 dB (docs/track.md "Converged coupling"); all waves cost
+#: little more than 190 (the sweep between supports uses only the waves that reach the next one).
+#: A beam rail has 6 waves: None and 30 are the same model. The free-rail API keeps
+#: waveguide.DEFAULT_N_WAVES (30, the paper's choice).
+COUPLED_N_WAVES: int | None = None
 
 
 def check_pad_attachment(value) -> None:
@@ -49,10 +57,11 @@ class ModelSpec:
     sleeper: registered sleeper kind ('flexible', §2.4; 'mass', §4.1); pad_config: spring layout
     across the foot ('three', 'one', 'three_edges', 'all'); pad_lines: lines of springs along the
     rail; n_sleepers: supports modelled (None: the parameters' n_sleepers, 131 for the presets);
-    n_waves: waves in the residue sum (None: all); pad_attachment: 'node' (each pad spring on a
-    foot node) or 'distributed' (spread over the foot width it stands for, by tributary width);
+    n_waves: waves in the residue sum (None, the default: all; the paper used 30);
+    pad_attachment: 'distributed' (default: each pad spring spread over the foot width it stands
+    for, by tributary width) or 'node' (each spring on one foot node, the paper's);
     contact_patch_m: size (m) of the square head patch over which force and response are spread
-    (0: a node); both matter for the FE rail only; effects: names of model extensions switched on
+    (default 0.02; 0: a node, the paper's); both matter for the FE rail only; effects: names of model extensions switched on
     (in order); effect_values: their own parameters, ((name, value), ...) — missing ones take the
     effect's start value.
     """
@@ -63,9 +72,9 @@ class ModelSpec:
     pad_config: str = "three"
     pad_lines: int = 1
     n_sleepers: int | None = None
-    n_waves: int | None = DEFAULT_N_WAVES
-    pad_attachment: str = "node"
-    contact_patch_m: float = 0.0
+    n_waves: int | None = COUPLED_N_WAVES
+    pad_attachment: str = "distributed"
+    contact_patch_m: float = CONTACT_PATCH_M
     effects: tuple[str, ...] = ()
     effect_values: tuple[tuple[str, float], ...] = ()
 

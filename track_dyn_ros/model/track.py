@@ -23,8 +23,9 @@ from track_dyn_ros.model.kinds import rail_kind, sleeper_kind
 from track_dyn_ros.model.parameters import TrackParameters, _axis_name, load_preset
 from track_dyn_ros.model.rail import RailModel
 from track_dyn_ros.model.reprs import compact_track_repr, frequency_span, short_repr
-from track_dyn_ros.model.spec import PAD_CONFIGURATIONS, ModelSpec, check_contact_patch, check_pad_attachment
-from track_dyn_ros.model.waveguide import DEFAULT_N_WAVES, FreeRailWaves, default_frequencies
+from track_dyn_ros.model.spec import (CONTACT_PATCH_M, COUPLED_N_WAVES, PAD_CONFIGURATIONS, ModelSpec,
+                                     check_contact_patch, check_pad_attachment)
+from track_dyn_ros.model.waveguide import FreeRailWaves, default_frequencies
 
 
 @dataclass(frozen=True)
@@ -45,11 +46,11 @@ class TrackModel:
     supports: the supports, in any order. pad_config: spring layout across the foot;
     pad_lines / pad_line_spacing: lines of springs along the rail (1, or 3 at 0.06 m for a
     0.18 m pad). rail_seat_position: m from the sleeper end to the rail centre; track +y points
-    along the sleeper towards its centre. n_waves: waves in the residue sum (Eq. 15).
+    along the sleeper towards its centre. n_waves: waves in the residue sum (Eq. 15; None: all).
     sleeper_spacing: nominal spacing (m), used to place mid-span excitations and EN 15461 points.
-    pad_attachment: 'node' (each spring on one foot node) or 'distributed' (each spring spread
-    over the foot's contact width it stands for, by tributary width; FE rail only).
-    contact_patch_m: 0 (point force and response) or the size l (m) of a square contact patch on
+    pad_attachment: 'distributed' (each spring spread over the foot's contact width it stands for,
+    by tributary width) or 'node' (each spring on one foot node; the paper's); FE rail only.
+    contact_patch_m: 0 (point force and response) or the size l (m, default 0.02) of a square contact patch on
     the head over which the hammer force is spread and the responses averaged (l across the
     surface, l along x; FE rail only: a beam's point loads carry no local compliance).
     """
@@ -61,11 +62,11 @@ class TrackModel:
     pad_lines: int = 1
     pad_line_spacing: float = 0.06
     rail_seat_position: float = 0.5
-    n_waves: int | None = DEFAULT_N_WAVES
+    n_waves: int | None = COUPLED_N_WAVES
     sleeper_spacing: float = 0.6
     description: str = ""
-    pad_attachment: str = "node"
-    contact_patch_m: float = 0.0
+    pad_attachment: str = "distributed"
+    contact_patch_m: float = CONTACT_PATCH_M
     _cache: dict = field(default_factory=dict, repr=False)
 
     def __repr__(self) -> str:
