@@ -15,6 +15,8 @@ of springs 0.06 m apart), flexible and mass sleepers, every third support withou
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -41,7 +43,7 @@ def _irregular_positions(seed: int = 7) -> np.ndarray:
 def irregular():
     """(model, supports): Track A vertical, FE rail, 3 lines of 3 springs, irregular supports."""
     base = TrackModel.from_parameters(TRACK_A, "vertical", n_sleepers=N_SUPPORTS,
-                                      pad_lines=PAD_LINES)
+                                      pad_lines=PAD_LINES, contact_patch_m=0.0, n_waves=30)
     flexible = make_sleeper("flexible", TRACK_A)
     mass = make_sleeper("mass", TRACK_A)
     pad = pad_from_parameters(TRACK_A)
@@ -68,7 +70,7 @@ def _spring_layout(model: TrackModel):
     """Per support, the spring DOFs in the order [lateral springs of all lines, vertical ...]:
     rail DOF vectors (n, m), axial offsets (m,), y across the foot (m,), stiffness shares (m,),
     direction of each spring (m,)."""
-    att = model.rail.pad_attachment(model.pad_config)
+    att = model.rail.pad_attachment(model.pad_config, model.pad_attachment)
     offsets = (np.arange(model.pad_lines) - (model.pad_lines - 1) / 2) * model.pad_line_spacing
     vectors, xi, y, share, direction = [], [], [], [], []
     for name, vecs in (("lateral", att.vectors_y), ("vertical", att.vectors_z)):
@@ -160,6 +162,30 @@ def test_sweep_matches_dense_coupling(irregular, dense, response_direction, resp
         vec = model.rail.excitation_vector("vertical")[:, None]
         free = _rail_receptance(model.waves(FREQS), vec, vec, np.zeros((1, 1)))[:, 0, 0]
         assert np.all(np.abs(got[:, 0] - free) > 0.05 * np.abs(free))
+
+
+@pytest.mark.parametrize("direction", ["vertical", "lateral"])
+def test_contact_patch_matches_dense_coupling_averaged_over_the_patch(irregular, dense, direction):
+    """A 20 mm patch at mid-span: the sweep's patch kernels against the dense point solution
+    averaged by Gauss-Legendre over the force's and the responses' 20 mm along x (8 x 8 points;
+    responses away from the force and from the springs, where the integrand is smooth)."""
+    model, _ = irregular
+    patched = replace(model, contact_patch_m=0.02, _cache={})
+    x = model.support_positions
+    xe = 0.5 * (x[9] + x[10])
+    response_x = np.array([xe + 0.12, 0.5 * (x[4] + x[5]), x[0] - 1.3, x[-1] + 2.1])
+    got = patched.receptance(FREQS, excitation_x=xe, response_x=response_x, excitation_direction=direction)
+    g, gw = np.polynomial.legendre.leggauss(8)
+    t, w = 0.01 * g, 0.5 * gw
+    vec = patched.load_vector(direction)
+    pts = (response_x[:, None] + t[None, :]).ravel()
+    point = dense.receptance(excitation_x=xe + t, excitation_vector=vec, response_x=pts,
+                             response_vector=vec).reshape(len(FREQS), len(response_x), len(t), len(t))
+    want = np.einsum("frse,s,e->fr", point, w, w)
+    assert _relative_error(got, want) < 1e-8
+    # and the patch is not a point at these distances only by round-off: sinc^2 is visible at 4 kHz
+    assert _relative_error(got, model.receptance(FREQS, excitation_x=xe, response_x=response_x,
+                                                 excitation_direction=direction)) > 1e-4
 
 
 def test_several_excitations_in_one_sweep_match_dense(irregular, dense):
