@@ -139,6 +139,14 @@ def _band_levels_db(freqs, values) -> np.ndarray:
     return 10 * np.log10(band_energy_average(freqs, np.abs(values) ** 2, lower, upper))
 
 
+#: The FE rail loaded as the beam is: a point force and response on the head, the pad spring on
+#: one foot node, 30 waves (the paper's Figs. 21-23). The default FE model adds the head's local
+#: compliance under the 20 mm contact patch, which a beam (rigid section) has none of: with it the
+#: decay rates differ by up to 3.2 dB (Track A, 1 kHz) / 1.0 dB (Track B) below 2 kHz
+#: (docs/track.md "Converged coupling").
+BEAM_LIKE_FE = dict(pad_attachment="node", contact_patch_m=0.0, n_waves=30)
+
+
 @pytest.fixture(scope="module")
 def beam_and_fe():
     freqs = default_frequencies()
@@ -146,7 +154,7 @@ def beam_and_fe():
     for name in ("track_a", "track_b"):
         for rail in ("beam", "fe"):
             model = TrackModel.from_preset(name, "vertical", rail=rail, sleeper="mass",
-                                           pad_config="one")
+                                           pad_config="one", **BEAM_LIKE_FE)
             out[name, rail] = model.evaluate(freqs)
     return out
 
