@@ -68,6 +68,20 @@ def first_cut_on(rail: FERail) -> float:
     return float(at_zero[at_zero > 1.0][0])
 
 
+def mesh_limits(direction: str, cuts: dict, freqs: np.ndarray, bands):
+    """Lines and bands of criteria (b)/(c): vertical lines 50 Hz-4.5 kHz and the bands centred
+    50 Hz-4 kHz; lateral lines up to 0.95 x the lower first cut-on of the meshes and the bands
+    whose upper edge lies below it (to 1.25 kHz)."""
+    centres, _, upper = bands
+    if direction == "vertical":
+        line_limit = 4500.0
+        band_mask = centres <= 4000.0 * (1 + 1e-9)
+    else:
+        line_limit = 0.95 * min(cuts.values())
+        band_mask = upper <= line_limit
+    return (freqs >= 50.0) & (freqs <= line_limit), band_mask, line_limit
+
+
 def evaluate(model: TrackModel, freqs: np.ndarray, block: int) -> TrackResponse:
     parts = [model.evaluate(freqs[i:i + block]) for i in range(0, len(freqs), block)]
     return TrackResponse(frequencies_hz=freqs, direction=model.direction, positions_m=parts[0].positions_m,
@@ -148,13 +162,7 @@ def main(argv=None) -> int:
             rails[mesh, direction] = (base, AllWavesRail(base.rail))
         cuts = {m: first_cut_on(rails[m, direction][1].rail) for m in ("mesh1", "mesh2")}
         out.setdefault("cut_on_hz", {})[direction] = cuts
-        if direction == "vertical":
-            line_limit, band_limit = 4500.0, 4000.0
-        else:
-            line_limit = 0.95 * min(cuts.values())
-            band_limit = line_limit
-        line_mask = (freqs >= 50.0) & (freqs <= line_limit)
-        band_mask = upper <= band_limit * (1 + 1e-9)
+        line_mask, band_mask, line_limit = mesh_limits(direction, cuts, freqs, bands)
         out["bc"].setdefault(direction, {})["limits"] = {"lines_hz": line_limit,
                                                           "bands_upper_hz": float(upper[band_mask][-1])}
         print(f"\n=== Track A {direction}: first cut-on mesh1 {cuts['mesh1']:.0f} Hz, mesh2 {cuts['mesh2']:.0f} Hz; "
