@@ -387,17 +387,23 @@ def make_rail(kind: str, params: TrackParameters, loss_factor: float | None = No
 
 
 _WAVES: dict = {}
+#: Memory the in-memory wave cache may hold (bytes of mode shapes): all 207 waves of mesh 1 on 200
+#: frequencies are 137 MB, so a count limit alone would let it grow to gigabytes.
+WAVE_CACHE_BYTES = 1.5e9
 
 
 def rail_waves(rail: RailModel, freqs: np.ndarray, n_waves: int | None) -> FreeRailWaves:
     """Free-rail waves, kept in memory (and on disk by the solver): they depend only on rail,
-    material and frequencies, never on pads, sleepers or ballast."""
+    material and frequencies, never on pads, sleepers or ballast. The oldest entries are dropped
+    beyond 32 entries or :data:`WAVE_CACHE_BYTES`."""
     key = (id(rail), freqs.tobytes(), n_waves)
     hit = _WAVES.get(key)
     if hit is None or hit[0] is not rail:
         waves = rail.waves(freqs, n_waves)
-        if len(_WAVES) > 32:
-            _WAVES.clear()
+        _WAVES.pop(key, None)
         _WAVES[key] = (rail, waves)
+        while len(_WAVES) > 1 and (len(_WAVES) > 32 or sum(
+                w.modes.nbytes for _, w in _WAVES.values()) > WAVE_CACHE_BYTES):
+            _WAVES.pop(next(iter(_WAVES)))
         return waves
     return hit[1]
