@@ -27,17 +27,35 @@ TRACK_RANGES = {
 }
 
 
-def _draw_effect_values(name: str, rng: np.random.Generator) -> dict[str, float]:
-    """Realistic values of a hidden effect's parameters (clearly present, not extreme)."""
+def _draw_effect_values(name: str, rng: np.random.Generator, previous: dict | None = None) -> dict[str, float]:
+    """Realistic values of a hidden effect's parameters (clearly present, not extreme); located
+    faults near the force, where a hammer test sees a single support. ``previous``: the values
+    of the effects drawn before it."""
+    previous = previous or {}
     if name == "pad_stiffening":
         return {"pad_stiffening_exponent": float(rng.uniform(0.12, 0.3))}
-    if name == "hanging_sleepers":
-        # one or both sleepers of the excited bay hang (5-15 % of the nominal support left)
-        both = rng.random() < 0.5
-        voided = float(rng.uniform(0.0, 0.15))
-        other = float(rng.uniform(0.0, 0.15)) if both else 1.0
-        pair = (voided, other) if rng.random() < 0.5 else (other, voided)
-        return {"support_fraction_before": pair[0], "support_fraction_after": pair[1]}
+    if name == "hanging_sleeper":
+        # a sleeper near the excited bay hangs (0-15 % of the nominal support left)
+        return {"hanging_sleeper_location": int(rng.integers(-1, 3)),
+                "hanging_sleeper_support_fraction": float(rng.uniform(0.0, 0.15))}
+    if name == "second_hanging_sleeper":
+        # of a pair, the second at the other sleeper of the excited bay (drawn after the first)
+        return {"second_hanging_sleeper_location": 1 if previous.get("hanging_sleeper_location") == 0 else 0,
+                "second_hanging_sleeper_support_fraction": float(rng.uniform(0.0, 0.15))}
+    if name == "pad_defect":
+        return {"pad_defect_location": int(rng.integers(0, 2)),
+                "pad_defect_stiffness_fraction": float(np.exp(rng.uniform(np.log(1e-3), np.log(0.1))))}
+    if name == "pad_scatter":
+        from track_dyn_ros.model.effects import SCATTER_PADS, scatter_parameter
+        # lognormal scatter, sigma_ln 0.4, of the resolved pads (every draw clearly scattered)
+        z = rng.normal(0.0, 1.0, len(SCATTER_PADS))
+        z = z / np.sqrt(np.mean(z ** 2))
+        return {scatter_parameter(k): float(np.exp(0.4 * v)) for k, v in zip(SCATTER_PADS, z)}
+    if name == "pad_extent":
+        return {"pad_extent_m": float(rng.uniform(0.15, 0.25))}
+    if name == "ballast_gradient":
+        sign = 1.0 if rng.random() < 0.5 else -1.0
+        return {"ballast_gradient_per_m": float(sign * rng.uniform(0.03, 0.06))}
     if name == "irregular_spacing":
         factor = rng.uniform(0.7, 0.85) if rng.random() < 0.5 else rng.uniform(1.15, 1.3)
         return {"test_bay_length_factor": float(factor)}
@@ -68,7 +86,7 @@ def draw_scenario(effects: Sequence[str], seed: int, *, preset: str = "track_a",
     extra: dict[str, float] = {}
     for name in effects:
         config = config.with_effect(name)
-        extra.update(_draw_effect_values(name, rng))
+        extra.update(_draw_effect_values(name, rng, extra))
     return Scenario(base.replace(**values), config, extra, scenario_direction(effects), seed)
 
 
