@@ -23,8 +23,9 @@ from track_dyn_ros.model.kinds import rail_kind, sleeper_kind
 from track_dyn_ros.model.parameters import TrackParameters, _axis_name, load_preset
 from track_dyn_ros.model.rail import RailModel
 from track_dyn_ros.model.reprs import compact_track_repr, frequency_span, short_repr
-from track_dyn_ros.model.spec import PAD_CONFIGURATIONS, ModelSpec
-from track_dyn_ros.model.waveguide import DEFAULT_N_WAVES, FreeRailWaves, default_frequencies
+from track_dyn_ros.model.spec import (CONTACT_PATCH_M, COUPLED_N_WAVES, PAD_CONFIGURATIONS, ModelSpec,
+                                     check_contact_patch, check_pad_attachment)
+from track_dyn_ros.model.waveguide import FreeRailWaves, default_frequencies
 
 
 @dataclass(frozen=True)
@@ -45,8 +46,13 @@ class TrackModel:
     supports: the supports, in any order. pad_config: spring layout across the foot;
     pad_lines / pad_line_spacing: lines of springs along the rail (1, or 3 at 0.06 m for a
     0.18 m pad). rail_seat_position: m from the sleeper end to the rail centre; track +y points
-    along the sleeper towards its centre. n_waves: waves in the residue sum (Eq. 15).
+    along the sleeper towards its centre. n_waves: waves in the residue sum (Eq. 15; None: all).
     sleeper_spacing: nominal spacing (m), used to place mid-span excitations and EN 15461 points.
+    pad_attachment: 'distributed' (each spring spread over the foot's contact width it stands for,
+    by tributary width) or 'node' (each spring on one foot node; the paper's); FE rail only.
+    contact_patch_m: 0 (point force and response) or the size l (m, default 0.02) of a square contact patch on
+    the head over which the hammer force is spread and the responses averaged (l across the
+    surface, l along x; FE rail only: a beam's point loads carry no local compliance).
     """
 
     rail: RailModel
@@ -56,9 +62,11 @@ class TrackModel:
     pad_lines: int = 1
     pad_line_spacing: float = 0.06
     rail_seat_position: float = 0.5
-    n_waves: int | None = DEFAULT_N_WAVES
+    n_waves: int | None = COUPLED_N_WAVES
     sleeper_spacing: float = 0.6
     description: str = ""
+    pad_attachment: str = "distributed"
+    contact_patch_m: float = CONTACT_PATCH_M
     _cache: dict = field(default_factory=dict, repr=False)
 
     def __repr__(self) -> str:
@@ -70,6 +78,8 @@ class TrackModel:
             raise ValueError(f"pad_config: one of {PAD_CONFIGURATIONS}, got {self.pad_config!r}")
         if self.pad_lines < 1:
             raise ValueError("pad_lines: must be >= 1")
+        check_pad_attachment(self.pad_attachment)
+        check_contact_patch(self.contact_patch_m)
         object.__setattr__(self, "supports",
                            tuple(sorted(self.supports, key=lambda s: s.position)))
 
@@ -95,6 +105,7 @@ class TrackModel:
         return cls(rail=rail_model, supports=supports, direction=direction, pad_config=spec.pad_config,
                    pad_lines=spec.pad_lines, rail_seat_position=params.rail_seat_position,
                    n_waves=spec.n_waves, sleeper_spacing=params.sleeper_spacing,
+                   pad_attachment=spec.pad_attachment, contact_patch_m=spec.contact_patch_m,
                    description=f"{params.name}: {rail_model.description}, {spec.sleeper} sleepers, "
                                f"pad '{spec.pad_config}' x{spec.pad_lines}")
 
@@ -119,7 +130,7 @@ class TrackModel:
     def _connections(self):
         key = ("connections",)
         if key not in self._cache:
-            att = self.rail.pad_attachment(self.pad_config)
+            att = self.rail.pad_attachment(self.pad_config, self.pad_attachment)
             offsets = (np.arange(self.pad_lines) - (self.pad_lines - 1) / 2) * self.pad_line_spacing
             vy = np.concatenate([att.vectors_y] * self.pad_lines, axis=1)
             vz = np.concatenate([att.vectors_z] * self.pad_lines, axis=1)
@@ -129,6 +140,20 @@ class TrackModel:
             self._cache[key] = (np.column_stack([vy, vz]), np.concatenate([xi_points, xi_points]),
                                 y_points, w_points)
         return self._cache[key]
+
+    @property
+    def patch_length(self) -> float:
+        """Axial length (m) of the contact patch the coupled solve uses: ``contact_patch_m`` on an
+        FE rail, 0 on a beam rail (its point loads are exact)."""
+        return float(self.contact_patch_m) if hasattr(self.rail, "patch_vector") else 0.0
+
+    def load_vector(self, direction: str, point: str | None = None) -> np.ndarray:
+        """Rail DOF vector of the hammer force (and of the averaged response) in ``direction`` at
+        ``point`` (default: head centre vertically, head side laterally): the contact patch's
+        consistent nodal weights across the surface (summing to 1) if it has one, else the node."""
+        if self.patch_length > 0:
+            return self.rail.patch_vector(direction, self.patch_length, point)
+        return self.rail.excitation_vector(direction, point)
 
     def _impedances(self, freqs: np.ndarray):
         """Z = (alpha_p + alpha_s)^-1 per distinct (pad, sleeper) pair, and each support's type."""
@@ -207,8 +232,8 @@ class TrackModel:
         else:
             impedances = np.concatenate([imp for imp, _ in per_variant], axis=1)
             support_type = np.zeros(0, int)
-        f_vec = self.rail.excitation_vector(ed, excitation_point)
-        r_vec = self.rail.excitation_vector(rd, response_point)
+        f_vec = self.load_vector(ed, excitation_point)
+        r_vec = self.load_vector(rd, response_point)
         exc_x = np.atleast_1d(np.asarray(excitation_x, float))
         resp_x = np.atleast_1d(np.asarray(response_x, float))
         conn, xi, _, _ = self._connections()
@@ -216,7 +241,8 @@ class TrackModel:
                               connection_offsets=xi, impedances=impedances,
                               support_type=support_type.ravel(), excitation_x=exc_x,
                               excitation_vectors=np.column_stack([f_vec] * len(exc_x)), response_x=resp_x,
-                              response_vectors=np.column_stack([r_vec] * len(resp_x)))
+                              response_vectors=np.column_stack([r_vec] * len(resp_x)),
+                              patch_length=self.patch_length)
         nf = len(freqs)
         return [alpha[p * nf:(p + 1) * nf] for p in range(len(variants))]
 
@@ -365,17 +391,23 @@ def make_rail(kind: str, params: TrackParameters, loss_factor: float | None = No
 
 
 _WAVES: dict = {}
+#: Memory the in-memory wave cache may hold (bytes of mode shapes): all 207 waves of mesh 1 on 200
+#: frequencies are 137 MB, so a count limit alone would let it grow to gigabytes.
+WAVE_CACHE_BYTES = 1.5e9
 
 
 def rail_waves(rail: RailModel, freqs: np.ndarray, n_waves: int | None) -> FreeRailWaves:
     """Free-rail waves, kept in memory (and on disk by the solver): they depend only on rail,
-    material and frequencies, never on pads, sleepers or ballast."""
+    material and frequencies, never on pads, sleepers or ballast. The oldest entries are dropped
+    beyond 32 entries or :data:`WAVE_CACHE_BYTES`."""
     key = (id(rail), freqs.tobytes(), n_waves)
     hit = _WAVES.get(key)
     if hit is None or hit[0] is not rail:
         waves = rail.waves(freqs, n_waves)
-        if len(_WAVES) > 32:
-            _WAVES.clear()
+        _WAVES.pop(key, None)
         _WAVES[key] = (rail, waves)
+        while len(_WAVES) > 1 and (len(_WAVES) > 32 or sum(
+                w.modes.nbytes for _, w in _WAVES.values()) > WAVE_CACHE_BYTES):
+            _WAVES.pop(next(iter(_WAVES)))
         return waves
     return hit[1]
