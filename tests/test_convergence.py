@@ -155,16 +155,19 @@ def test_beam_rail_is_unaffected_by_attachment_and_patch():
     assert np.array_equal(a.transfer_receptance, b.transfer_receptance)
 
 
-def test_the_default_fe_model_is_the_converged_one():
-    """Default: pads over the foot width, a 20 mm patch, all waves (the measurements of
-    docs/track.md "Converged coupling"); the paper's model is one ModelSpec away."""
-    spec = ModelSpec()
+def test_the_converged_fe_model_is_one_spec_and_the_default_stays_the_papers():
+    """ModelSpec.converged(): pads over the foot width, a 20 mm patch, all waves (the measurements
+    of docs/track.md "Converged coupling"). The default keeps the paper's point pads and load and 30
+    waves until the converged model meets the fit's speed target (issue 11, bench/RESULTS.md)."""
+    spec = ModelSpec.converged()
     assert (spec.pad_attachment, spec.contact_patch_m, spec.n_waves) == ("distributed", 0.02, None)
-    model = TrackModel.from_preset("track_a", "vertical", n_sleepers=5)
+    model = TrackModel.from_preset("track_a", "vertical", spec, n_sleepers=5)
     assert (model.pad_attachment, model.patch_length, model.n_waves) == ("distributed", 0.02, None)
-    paper = TrackModel.from_preset("track_a", "vertical", n_sleepers=5, pad_attachment="node",
-                                   contact_patch_m=0.0, n_waves=30)
-    assert paper.patch_length == 0.0 and paper.n_waves == 30
+    default = ModelSpec()
+    assert (default.pad_attachment, default.contact_patch_m, default.n_waves) == ("node", 0.0, 30)
+    paper = TrackModel.from_preset("track_a", "vertical", n_sleepers=5)
+    assert paper.patch_length == 0.0 and paper.n_waves == 30 and paper.pad_attachment == "node"
+    assert ModelSpec.converged(n_waves=190).n_waves == 190
 
 
 def test_spec_fields_are_validated_by_name():

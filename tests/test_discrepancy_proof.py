@@ -28,7 +28,9 @@ from track_dyn_ros.inverse.discrepancy import BASELINE
 from track_dyn_ros.inverse.effects import EFFECTS
 from helpers.proof_harness import run_case_safely
 
-pytestmark = pytest.mark.slow
+#: One module fixture runs every case (about 12 min for the proof on two idle cores, 4 min for
+#: the acceptance): the per-test limit is about 3x that.
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(3600)]
 
 #: Effects a single hammer test cannot see within their bounds: a ballast gradient (|g| <= 0.1/m,
 #: a factor 6 over 18 m) changes the data by <= 0.08 dB RMS once the baseline's local ballast is

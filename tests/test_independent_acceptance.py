@@ -21,7 +21,9 @@ from helpers.independent_eval import (
     score_cases,
 )
 
-pytestmark = pytest.mark.slow
+#: One module fixture runs every case (about 12 min for the proof on two idle cores, 4 min for
+#: the acceptance): the per-test limit is about 3x that.
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(2400)]
 
 #: The CI subset: both uniform tracks, a missing and a very soft pad (located faults), a pad
 #: scatter, and a case the workflow's data cannot see (irregular spacing whose excited bay is

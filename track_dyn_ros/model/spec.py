@@ -18,6 +18,7 @@ from typing import Any, Mapping
 
 from track_dyn_ros.model.kinds import rail_kind, sleeper_kind
 from track_dyn_ros.model.parameters import TrackParameters
+from track_dyn_ros.model.waveguide import DEFAULT_N_WAVES
 
 __all__ = ["ModelSpec", "BaselineSpec", "PAD_CONFIGURATIONS", "PAD_ATTACHMENTS", "CONTACT_PATCH_M", "COUPLED_N_WAVES"]
 
@@ -30,12 +31,12 @@ PAD_ATTACHMENTS = ("node", "distributed")
 CONTACT_PATCH_M = 0.020
 
 
-#: Waves in the coupled model's residue sum: all (None). With the pad over the foot width and the
-#: 20 mm patch, mesh 1 needs 190 of its 207 waves for 0.2 dB decay / 0.5 dB point mobility
-#: against all, 30 miss up to 4.4 / 5.8 dB (docs/track.md "Converged coupling"); all waves cost
-#: little more than 190 (the sweep between supports uses only the waves that reach the next one).
-#: A beam rail has 6 waves: None and 30 are the same model. The free-rail API keeps
-#: waveguide.DEFAULT_N_WAVES (30, the paper's choice).
+#: Waves in the residue sum of the converged coupling (ModelSpec.converged): all (None). With the
+#: pad over the foot width and the 20 mm patch, mesh 1 needs 190 of its 207 waves for 0.2 dB decay /
+#: 0.5 dB point mobility against all, 30 miss up to 4.4 / 5.8 dB (docs/track.md "Converged
+#: coupling"); all waves cost little more than 190. A beam rail has 6 waves: None and 30 are the
+#: same model. The default model keeps the paper's point attachment and 30 waves
+#: (waveguide.DEFAULT_N_WAVES) until the converged one meets the fit's speed target (issue 11).
 COUPLED_N_WAVES: int | None = None
 
 
@@ -72,9 +73,9 @@ class ModelSpec:
     pad_config: str = "three"
     pad_lines: int = 1
     n_sleepers: int | None = None
-    n_waves: int | None = COUPLED_N_WAVES
-    pad_attachment: str = "distributed"
-    contact_patch_m: float = CONTACT_PATCH_M
+    n_waves: int | None = DEFAULT_N_WAVES
+    pad_attachment: str = "node"
+    contact_patch_m: float = 0.0
     effects: tuple[str, ...] = ()
     effect_values: tuple[tuple[str, float], ...] = ()
 
@@ -96,6 +97,15 @@ class ModelSpec:
                            tuple(sorted((str(k), float(v)) for k, v in dict(self.effect_values).items())))
 
     # ---------------------------------------------------------------------------- construction
+    @classmethod
+    def converged(cls, **fields: Any) -> "ModelSpec":
+        """The coupling converged in its numerical parameters (issue 11, docs/track.md "Converged
+        coupling"): pads over the foot width, a 20 mm contact patch of hammer and accelerometer,
+        all waves; ``fields`` override. About 3x the cost of the default (the paper's point pads
+        and load, 30 waves), which is why it is not yet the default."""
+        return cls(**{"pad_attachment": "distributed", "contact_patch_m": CONTACT_PATCH_M,
+                      "n_waves": COUPLED_N_WAVES, **fields})
+
     @staticmethod
     def baseline(**fields: Any) -> "ModelSpec":
         """The simplest model of the paper's family (the discrepancy workflow's baseline):
