@@ -39,8 +39,8 @@ def _draw_effect_values(name: str, rng: np.random.Generator, previous: dict | No
         return {"hanging_sleeper_location": int(rng.integers(-1, 3)),
                 "hanging_sleeper_support_fraction": float(rng.uniform(0.0, 0.15))}
     if name == "second_hanging_sleeper":
-        # of a pair, the second at the other sleeper of the excited bay (drawn after the first)
-        return {"second_hanging_sleeper_location": 1 if previous.get("hanging_sleeper_location") == 0 else 0,
+        # a pair: both sleepers of the excited bay hang (the first one's location is set here)
+        return {"hanging_sleeper_location": 0, "second_hanging_sleeper_location": 1,
                 "second_hanging_sleeper_support_fraction": float(rng.uniform(0.0, 0.15))}
     if name == "pad_defect":
         return {"pad_defect_location": int(rng.integers(0, 2)),

@@ -110,13 +110,19 @@ class CandidateFit:
         return float(np.sum(self.residual_db ** 2 / (self.noise_db ** 2 + floor_db ** 2)))
 
     def excess_explained(self, other: "CandidateFit") -> float:
-        """The fraction of this fit's mean-square residual beyond the measurement noise that
-        ``other`` removes: (ms_this - ms_other) / (ms_this - ms_noise)."""
+        """The fraction of this fit's misfit beyond the measurement noise that ``other`` removes,
+        the larger of the unweighted (ms_this - ms_other) / (ms_this - ms_noise) and the whitened
+        (chi2_this - chi2_other) / (chi2_this - dof) (the unweighted excess vanishes when the
+        large residuals sit where the noise is small, which chi^2 still sees)."""
+        out = 0.0
         ms_noise = float(np.mean(self.noise_db ** 2))
         excess = self.misfit_db ** 2 - ms_noise
-        if excess <= 0:
-            return 0.0
-        return (self.misfit_db ** 2 - other.misfit_db ** 2) / excess
+        if excess > 0:
+            out = (self.misfit_db ** 2 - other.misfit_db ** 2) / excess
+        chi2_excess = self.chi2 - max(self.n_residuals - self.n_parameters, 1)
+        if chi2_excess > 0:
+            out = max(out, (self.chi2 - other.chi2) / chi2_excess)
+        return float(out)
 
     def unexplained(self, sigmas: float = 3.0) -> str:
         """Where the residuals exceed ``sigmas`` times the noise: 'vertical decay 630-1000 Hz;
@@ -358,15 +364,22 @@ def diagnose(fitter: Fitter, *, directions: Sequence[str], baseline: ModelSpec =
             say(f"screening {n}")
             trial = fitter(current.config.with_effect(n), current.values,
                            max_evaluations=screening_evaluations)
-            if trial.bic > current.bic:
+            located = any(p.integer for p in EFFECTS[n].parameters)
+            if trial.bic > current.bic or located:
                 # a worse fit than without the effect (which it contains) is a local minimum:
-                # restart it from the effect's own default start
+                # restart it from the effect's own default start. A located fault is always
+                # searched from there too: a baseline that compensated it with extreme track
+                # values (e.g. a soft ballast for a hanging sleeper) points its search to the
+                # wrong sleeper
                 retry = fitter(current.config.with_effect(n), None,
                                max_evaluations=screening_evaluations)
                 trial = retry if retry.bic < trial.bic else trial
             fits[n] = trial
             scores.append(_score(current, trial, n, floor))
-        best = min(scores, key=lambda c: c.delta_bic)
+        # the best by the criterion among the candidates that lower the misfit at all (one that
+        # changes nothing can rank first by a parameter's worth of BIC and hide the rest)
+        lowering = [c for c in scores if c.misfit_db < current.misfit_db and c.excess_explained > 0.02]
+        best = min(lowering or scores, key=lambda c: c.delta_bic)
         if best.misfit_db < current.misfit_db:
             # a short screening fit can stop short of the effect's basin (a baseline that
             # compensated the missing effect leaves the start in another one): judge the fit
