@@ -61,6 +61,14 @@ def _terminate(process: subprocess.Popen) -> int:
     return process.wait(timeout=TIMEOUT_S)
 
 
+def _node_and_peer(tmp_path, monkeypatch, name: str, domain_index: int, *params: str, **node_options):
+    """A node in its own process on its own domain (localhost discovery) and a peer talking to it."""
+    domain = domain_id(domain_index)
+    process, log_dir, out_file = _node(tmp_path, name, domain, *params, **node_options)
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    return process, log_dir, out_file, Peer(domain)
+
+
 def _stamps(messages) -> list[int]:
     return [convert.ns_from_stamp(m.header.stamp) for m in messages]
 
@@ -82,11 +90,9 @@ def _assert_readers_agree(log: Path) -> dict[str, int]:
 
 @pytest.mark.slow
 def test_burst_of_250_with_the_readme_start_command_loses_nothing(tmp_path, monkeypatch):
-    domain = domain_id(21)
     # The README's start command (queue_depth:=100), decay rates only.
-    process, log_dir, out_file = _node(tmp_path, "burst", domain, "queue_depth:=100", "estimator:=none")
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    peer = Peer(domain)
+    process, log_dir, out_file, peer = _node_and_peer(tmp_path, monkeypatch, "burst", 21, "queue_depth:=100",
+                                                      "estimator:=none")
     stamps = [BASE_STAMP + 10_000 + i for i in range(250)]
     try:
         peer.wait_for_node()
@@ -115,12 +121,9 @@ def test_burst_of_250_with_the_readme_start_command_loses_nothing(tmp_path, monk
 
 @pytest.mark.slow
 def test_stub_estimator_of_one_second_per_set_loses_nothing(tmp_path, monkeypatch):
-    domain = domain_id(22)
-    process, log_dir, out_file = _node(tmp_path, "stub", domain, "queue_depth:=100",
-                                       script=[str(ROOT / "tests" / "helpers" / "stub_estimator_node.py")],
-                                       env={"STUB_ESTIMATOR_SECONDS": "1.0"})
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    peer = Peer(domain)
+    process, log_dir, out_file, peer = _node_and_peer(
+        tmp_path, monkeypatch, "stub", 22, "queue_depth:=100",
+        script=[str(ROOT / "tests" / "helpers" / "stub_estimator_node.py")], env={"STUB_ESTIMATOR_SECONDS": "1.0"})
     stamps = [BASE_STAMP + 20_000 + i for i in range(20)]
     try:
         peer.wait_for_node()
@@ -241,10 +244,8 @@ def test_kill_9_under_load_at_20_seeded_points_then_reindex(tmp_path, monkeypatc
 def test_latest_only_policy_reports_every_skipped_set(tmp_path, monkeypatch):
     """queue_policy:=latest_only: under a burst the node skips sets waiting behind newer ones;
     every skip has a `queue` status naming the set, and the accounting adds up."""
-    domain = domain_id(23)
-    process, log_dir, out_file = _node(tmp_path, "latest", domain, "estimator:=none", "queue_policy:=latest_only")
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    peer = Peer(domain)
+    process, log_dir, out_file, peer = _node_and_peer(tmp_path, monkeypatch, "latest", 23, "estimator:=none",
+                                                      "queue_policy:=latest_only")
     stamps = [BASE_STAMP + 50_000 + i for i in range(60)]
     try:
         peer.wait_for_node()

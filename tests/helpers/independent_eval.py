@@ -142,10 +142,12 @@ class CaseScore:
         return self.estimates[name] / self.truth[name] - 1.0
 
 
-def twin_floor_db(twin: IndependentCase, seed: int) -> np.ndarray:
+@lru_cache(maxsize=None)
+def twin_floor_db(twin: str, seed: int) -> np.ndarray:
     """Per residual of the workflow, the model-form floor of the closest variant on the uniform
-    twin's noisy data (per direction and quantity, :meth:`CandidateFit.model_form_floor_db`)."""
-    return fitter_for(twin, seed)(CLOSEST, None).model_form_floor_db()
+    twin's noisy data (per direction and quantity, :meth:`CandidateFit.model_form_floor_db`);
+    computed once per twin and seed (several cases share a twin)."""
+    return fitter_for(load_case(twin), seed)(CLOSEST, None).model_form_floor_db()
 
 
 def case_detectability(case: IndependentCase, seed: int) -> float:
@@ -158,7 +160,7 @@ def case_detectability(case: IndependentCase, seed: int) -> float:
         return 0.0
     fitter = fitter_for(case, seed)
     diff = noise_free_prediction(case, fitter) - noise_free_prediction(twin, fitter)
-    tau = twin_floor_db(twin, seed)
+    tau = twin_floor_db(twin.name, seed)
     return float(np.sqrt(np.sum(diff ** 2 / (fitter.sigma ** 2 + tau ** 2))))
 
 

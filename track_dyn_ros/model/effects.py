@@ -174,31 +174,31 @@ def _scaled_pad(pad, factor: float):
                        damping_lateral=pad.damping_lateral * factor)
 
 
-def _stiffening_pad(model: TrackModel, params: TrackParameters, extra) -> TrackModel:
-    beta = extra["pad_stiffening_exponent"]
+def _each_distinct_pad(model: TrackModel, change: Callable[[object], object]) -> TrackModel:
+    """The model with every distinct pad object replaced by ``change(pad)``, once per object, so
+    that supports sharing a pad keep sharing one (the impedances are computed per distinct pad)."""
     changed: dict[int, object] = {}
 
-    def change(_, pad):
+    def once(_, pad):
         if id(pad) not in changed:
-            changed[id(pad)] = pad.replace(frequency_exponent=beta, reference_frequency_hz=100.0)
+            changed[id(pad)] = change(pad)
         return changed[id(pad)]
-    return _with_pads(model, change)
+    return _with_pads(model, once)
+
+
+def _stiffening_pad(model: TrackModel, params: TrackParameters, extra) -> TrackModel:
+    beta = extra["pad_stiffening_exponent"]
+    return _each_distinct_pad(model, lambda pad: pad.replace(frequency_exponent=beta, reference_frequency_hz=100.0))
 
 
 def _viscous_pad(model: TrackModel, params: TrackParameters, extra) -> TrackModel:
     # the pad's loss factor eta (fitted) is its loss at f_ref: k (1 + i eta) -> k + i omega c with
     # c = eta k / (2 pi f_ref), the same loss there, proportional to frequency elsewhere
     omega_ref = 2 * np.pi * VISCOUS_PAD_REFERENCE_HZ
-    changed: dict[int, object] = {}
-
-    def change(_, pad):
-        if id(pad) not in changed:
-            changed[id(pad)] = pad.replace(
-                loss_factor_vertical=0.0, loss_factor_lateral=0.0,
-                damping_vertical=pad.damping_vertical + pad.loss_factor_vertical * pad.stiffness_vertical / omega_ref,
-                damping_lateral=pad.damping_lateral + pad.loss_factor_lateral * pad.stiffness_lateral / omega_ref)
-        return changed[id(pad)]
-    return _with_pads(model, change)
+    return _each_distinct_pad(model, lambda pad: pad.replace(
+        loss_factor_vertical=0.0, loss_factor_lateral=0.0,
+        damping_vertical=pad.damping_vertical + pad.loss_factor_vertical * pad.stiffness_vertical / omega_ref,
+        damping_lateral=pad.damping_lateral + pad.loss_factor_lateral * pad.stiffness_lateral / omega_ref))
 
 
 def _pad_extent(model: TrackModel, params: TrackParameters, extra) -> TrackModel:
