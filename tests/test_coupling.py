@@ -329,6 +329,43 @@ def test_support_variants_in_one_sweep_match_separate_solves(irregular):
     assert np.max(np.abs(results[1].point_mobility_mid_span / results[0].point_mobility_mid_span - 1)) > 0.05
 
 
+def test_located_variants_in_one_sweep_match_separate_solves(irregular):
+    """Variants that each change a different support (a softer pad at sleeper k, as a location
+    search makes them): per-variant support types in one sweep, on one thread and split over
+    threads, against one solve per variant."""
+    import track_dyn_ros.model.coupling as coupling
+    model, supports = irregular
+    variants = []
+    padded = [k for k, s in enumerate(supports) if s.pad is not None]
+    for k in padded[2:14:4]:
+        changed = list(supports)
+        s = supports[k]
+        changed[k] = Support(s.position, s.pad.replace(stiffness_vertical=0.2 * s.pad.stiffness_vertical), s.sleeper)
+        variants.append(changed)
+    xm = model.mid_span_x()
+    resp = xm + np.array([0.0, 0.3, 1.2, 4.0])
+    want = [model.with_supports(v).receptance(FREQS, excitation_x=xm, response_x=resp) for v in variants]
+    saved = coupling.MIN_PARALLEL_WORK
+    try:
+        for work in (saved, 0):                       # 0: every solve split over threads
+            coupling.MIN_PARALLEL_WORK = work
+            got = model.receptance_variants(variants, FREQS, excitation_x=np.array([xm]), response_x=resp)
+            for g, w in zip(got, want):
+                np.testing.assert_allclose(g[..., 0], w, rtol=1e-10, atol=1e-13 * np.abs(w).max())
+    finally:
+        coupling.MIN_PARALLEL_WORK = saved
+    assert len(variants) >= 3 and np.max(np.abs(want[0] / want[-1] - 1)) > 0.01   # they differ
+
+
+@pytest.mark.parametrize("m", [1, 2, 3])
+def test_small_solve_matches_lapack(m):
+    from track_dyn_ros.model.coupling import _solve_small
+    rng = np.random.default_rng(m)
+    a = np.eye(m) + 0.5 * (rng.normal(size=(40, m, m)) + 1j * rng.normal(size=(40, m, m)))
+    b = rng.normal(size=(40, m, 5)) + 1j * rng.normal(size=(40, m, 5))
+    np.testing.assert_allclose(_solve_small(a, b), np.linalg.solve(a, b), rtol=1e-10, atol=1e-12)
+
+
 # ------------------------------------------------------------------ passivity
 @pytest.fixture(scope="module")
 def mobility_matrix(irregular):

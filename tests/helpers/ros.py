@@ -19,8 +19,13 @@ SERIALIZE = bag.serializer_for(convert.MEASUREMENT_SET_TYPE)
 
 
 def domain_id(offset: int) -> int:
-    # 0-101 are the domain ids whose DDS ports are safe on Linux; spread by process id.
-    return 1 + (os.getpid() * 7 + offset) % 100
+    """A DDS domain of this test process's own. 1-100 are ids whose DDS ports are safe on Linux:
+    pytest-xdist workers get disjoint bands of them (two workers never share a domain), and within
+    a band the id is spread by process id (concurrent test runs on one machine rarely meet)."""
+    workers = max(1, int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1")))
+    worker = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw") or 0) % workers
+    band = 100 // workers
+    return 1 + worker * band + (os.getpid() * 7 + offset) % band
 
 
 def ros_env(domain: int) -> dict[str, str]:

@@ -56,6 +56,13 @@ DECAY_TAIL = 0.05         # last 5 % of the record ...
 DECAY_LEVEL = 1e-5        # ... at most 1e-5 of the peak, for the response low-passed at:
 DECAY_LOWPASS_HZ = 4200.0  # 32nd-order Butterworth, causal (see lowpass)
 MAX_RECORD = 8.0          # s, longest record tried
+# A "hanging" sleeper keeps 10 % of its ballast support (stiffness and damping). Fully voided (0 %),
+# rolland's sleeper pitch on the pad's rotational stiffness k_p w^2/12 is a 127 Hz mode with no damping
+# of its own (rolland has no rotational pad damping about the lateral axis): measured on A_hang_1 at
+# 0 %, the low-passed tail falls only 1.5x between 1.0 and 1.9 s (1.2e-4 -> 8.4e-5 of the peak), so
+# the 1e-5 decay rule needs ~7 s of record, ~45 min per run, ~15 h for the hanging cases. With 10 %
+# left the pitch damping ratio is ~0.012 (Track A) / 0.014 (B) and ~1-1.3 s suffice.
+HANGING_SUPPORT_LEFT = 0.1
 BAND_LINES = 256          # minimum lines per one-third-octave band (50 Hz band sets the padding)
 GRID_PER_DECADE = 400     # stored complex FRF grid, log-spaced ...
 GRID_RANGE = (40.0, 6000.0)   # ... Hz
@@ -140,7 +147,8 @@ def _at(case: Case, support: int) -> int:
 
 
 def hanging(base: Case, name: str, supports: dict[int, float], description: str) -> Case:
-    """Voided sleepers: ballast stiffness and damping times the remaining fraction (0 = hanging)."""
+    """Voided sleepers: ballast stiffness and damping times the remaining fraction (see
+    HANGING_SUPPORT_LEFT for why a "hanging" sleeper keeps 10 %)."""
     c = _copy(base, name, "hanging", description)
     for s, frac in supports.items():
         i = _at(c, s)
@@ -230,16 +238,17 @@ def all_cases() -> list[Case]:
     """The cases, most useful first."""
     a, b = tracks.TRACK_A, tracks.TRACK_B
     ua, ub = uniform_case("A_uniform", a), uniform_case("B_uniform", b)
+    h = HANGING_SUPPORT_LEFT
     cases = [ua, ub,
-             hanging(ua, "A_hang_1", {1: 0.0}, "one hanging sleeper: support 1 (bay, +x side)"),
-             hanging(ub, "B_hang_0", {0: 0.0}, "one hanging sleeper: support 0 (bay, -x side)"),
-             hanging(ua, "A_hang_p5", {5: 0.0}, "one hanging sleeper 4.5 spans from the force, +x"),
-             hanging(ub, "B_hang_m4", {-4: 0.0}, "one hanging sleeper 4.5 spans from the force, -x"),
-             hanging(ua, "A_hang_2_3", {2: 0.0, 3: 0.0}, "two adjacent hanging sleepers: supports 2, 3"),
-             hanging(ub, "B_hang_m2_5_6", {-2: 0.0, 5: 0.0, 6: 0.1},
-                     "three voided sleepers: -2 and 5 hanging, 6 with 10 % ballast left"),
-             hanging(ua, "A_hang_m3", {-3: 0.0}, "one hanging sleeper 3.5 spans from the force, -x"),
-             hanging(ub, "B_hang_p2", {2: 0.0}, "one hanging sleeper 1.5 spans from the force, +x"),
+             hanging(ua, "A_hang_1", {1: h}, "one hanging sleeper: support 1 (bay, +x side)"),
+             hanging(ub, "B_hang_m4", {-4: h}, "one hanging sleeper 4.5 spans from the force, -x"),
+             hanging(ua, "A_hang_p5", {5: h}, "one hanging sleeper 4.5 spans from the force, +x"),
+             hanging(ua, "A_hang_2_3", {2: h, 3: h}, "two adjacent hanging sleepers: supports 2, 3"),
+             hanging(ub, "B_hang_0", {0: h}, "one hanging sleeper: support 0 (bay, -x side)"),
+             hanging(ub, "B_hang_p2", {2: h}, "one hanging sleeper 1.5 spans from the force, +x"),
+             hanging(ua, "A_hang_m3", {-3: h}, "one hanging sleeper 3.5 spans from the force, -x"),
+             hanging(ub, "B_hang_m2_5_6", {-2: h, 5: h, 6: 0.3},
+                     "three voided sleepers: -2 and 5 hanging, 6 with 30 % ballast left"),
              pad_defect(ua, "A_pad_missing_1", 1, 0.0, "missing pad at support 1 (bay)"),
              pad_defect(ub, "B_pad_soft_m1", -1, 0.1, "very soft pad (10 %) at support -1"),
              pad_scatter(ua, "A_pad_scatter_20", 0.2, 1201),
@@ -482,7 +491,7 @@ def _latest_raw(cache: Path, case: Case, excitation: str) -> dict | None:
 
 def initial_record_for(case: Case) -> float:
     if case.kind == "hanging":
-        return 2.0
+        return 1.0
     return 0.4
 
 

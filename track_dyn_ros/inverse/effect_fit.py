@@ -109,15 +109,42 @@ class EffectFitter:
         return self._objective(spec, space, self._locations(spec, values)).raw(np.zeros(space.size)) + self.measured
 
     def _cost(self, spec: ModelSpec, values: Mapping[str, float]) -> float:
-        r = (self.predict(spec, values) - self.measured) / self.sigma
-        return float(np.sum(np.where(np.isfinite(r), r, 1e3) ** 2))
+        return float(self._costs(spec, [values])[0])
+
+    def _costs(self, spec: ModelSpec, points: Sequence[Mapping[str, float]]) -> np.ndarray:
+        """Whitened sum of squared residuals at each of ``points`` (track and effect values, the
+        rest from the base and the spec), solved together: the trials of a start search differ
+        only in effect values (locations too), so one coupled sweep per direction serves them all."""
+        space = self._space(spec, points[0])
+        objective = self._objective(spec, space, self._locations(spec, points[0]))
+        current = spec.values()
+        trials = [(self._space(spec, p).apply(self.base, np.zeros(space.size)), {**current, **p}) for p in points]
+        try:
+            per_direction = {d: fw.predict_many(trials) for d, fw in objective.forwards.items()}
+        except ValueError:
+            if len(points) == 1:
+                raise
+            # one point the model cannot build (e.g. a location outside the modelled sleepers)
+            out = np.full(len(points), np.inf)
+            for i, p in enumerate(points):
+                try:
+                    out[i] = self._costs(spec, [p])[0]
+                except ValueError:
+                    pass
+            return out
+        costs = []
+        for t in range(len(points)):
+            r = objective._raw_of({d: per_direction[d][t] for d in per_direction}) / self.sigma
+            costs.append(float(np.sum(np.where(np.isfinite(r), r, 1e3) ** 2)))
+        return np.array(costs)
 
     # ------------------------------------------------------------------ fitting
     def _grid_start(self, spec: ModelSpec, start: Mapping[str, float]) -> dict[str, float]:
         """Start values of the effects' extra parameters not given in ``start``: effect by effect,
         the best point of a coarse grid over its parameters' bounds (every sleeper for a location;
         track parameters and the other effects held), since responses such as a moved
-        pinned-pinned resonance or a reflection from a voided sleeper are far from linear in them."""
+        pinned-pinned resonance or a reflection from a voided sleeper are far from linear in them.
+        The points of a grid are solved together (:meth:`_costs`)."""
         from track_dyn_ros.model.effects import effect
         chosen = {p.name: start.get(p.name, p.start) for p in spec.extra_parameters()}
         for name in spec.effects:
@@ -128,17 +155,11 @@ class EffectFitter:
             # (e.g. the resolved pads of a scatter) one coordinate at a time, the others held
             for block in ([params] if len(params) <= 2 else [[p] for p in params]):
                 axes = [p.grid(5 if len(block) == 1 else 3) for p in block]
-                best, best_cost = None, np.inf
-                for point in np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, len(block)):
-                    trial = {**chosen, **{p.name: float(v) for p, v in zip(block, point)}}
-                    try:
-                        cost = self._cost(spec, {**start, **trial})
-                    except ValueError:             # e.g. a location outside the modelled sleepers
-                        continue
-                    if cost < best_cost:
-                        best, best_cost = trial, cost
-                if best is not None:
-                    chosen = best
+                trials = [{**chosen, **{p.name: float(v) for p, v in zip(block, point)}}
+                          for point in np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, len(block))]
+                costs = self._costs(spec, [{**start, **t} for t in trials])
+                if np.isfinite(costs).any():
+                    chosen = trials[int(np.argmin(costs))]
         return {k: v for k, v in chosen.items() if k not in start}
 
     def __call__(self, spec: ModelSpec, start: Mapping[str, float] | None = None, *,

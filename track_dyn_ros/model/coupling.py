@@ -79,9 +79,12 @@ def solve_coupled(waves: FreeRailWaves, *, support_x, connection_vectors, connec
     support_type (N,): index into it.
     excitation_x (E,), excitation_vectors (n, E): the external unit forces (one at a time).
     response_x (R,), response_vectors (n, R): where and what to observe.
-    Several variants of the supports on the same geometry (e.g. the parameter sets of a Jacobian)
-    are solved in one sweep by giving impedances for P nf "frequencies": P blocks of the waves'
-    nf frequencies one after the other; the result has the same P nf rows.
+    Several variants of the supports on the same geometry (e.g. the parameter sets of a Jacobian,
+    or a voided sleeper at each trial location) are solved in one sweep, in either of two forms:
+    impedances for P nf "frequencies" (P blocks of the waves' nf frequencies one after the other)
+    with one support_type (N,); or impedances (T, nf, m, m) with support_type (P, N), variant p's
+    support k being of type support_type[p, k] (the types of all variants in one list: its cost
+    is linear in P however many types the variants have between them). The result has P nf rows.
     patch_length (m): > 0 spreads each external force uniformly over that length along x and
     averages each response over the same length (a contact patch: hammer tip, accelerometer base;
     the vectors give its extent across the section); 0: point loads and point responses.
@@ -96,6 +99,14 @@ def solve_coupled(waves: FreeRailWaves, *, support_x, connection_vectors, connec
     resp_v = np.asarray(response_vectors).reshape(n, -1)
     support_type = np.asarray(support_type, int)
     nf, m = len(waves.frequencies_hz), conn.shape[1]
+    if support_type.ndim == 1:
+        # P blocks of rows sharing one type per support: one "variant" of P nf rows
+        support_type = support_type[None, :]
+    elif support_type.ndim != 2 or impedances.shape[1] != nf:
+        raise ValueError(f"support_type: (N,) or (P, N) with impedances (types, {nf}, m, m) expected")
+    if support_type.shape[1] != len(support_x):
+        raise ValueError(f"support_type: one entry per support expected ({len(support_x)}), "
+                         f"got {support_type.shape[1]}")
     patch = float(patch_length)
     if not patch >= 0:
         raise ValueError(f"patch_length: must be >= 0 m, got {patch_length!r}")
@@ -103,7 +114,7 @@ def solve_coupled(waves: FreeRailWaves, *, support_x, connection_vectors, connec
         raise ValueError("support_x: must be strictly increasing")
     if impedances.ndim != 4 or impedances.shape[2:] != (m, m) or impedances.shape[1] % nf:
         raise ValueError(f"impedances: expected shape (types, P*{nf}, {m}, {m}), got {impedances.shape}")
-    repeat = impedances.shape[1] // nf
+    repeat = support_type.shape[0] * impedances.shape[1] // nf
     if exc_v.shape[1] != len(exc_x) or resp_v.shape[1] != len(resp_x):
         raise ValueError("excitation/response vectors: one column per position expected")
     for vec, what in ((conn, "connection_vectors"), (resp_v, "response_vectors"),
@@ -128,17 +139,24 @@ def solve_coupled(waves: FreeRailWaves, *, support_x, connection_vectors, connec
     threads = THREADS if threads is None else max(1, int(threads))
     if nf * max(len(support_x), 1) * kappa.shape[1] < MIN_PARALLEL_WORK:
         threads = 1
-    blocks = np.array_split(np.arange(nf), min(threads, nf))
 
-    def run(idx):
+    n_var, rows = len(support_type), impedances.shape[1]
+    # a block: the same impedance rows (frequencies) of every variant
+    per = np.array_split(np.arange(rows), min(threads, rows))
+    blocks = [(np.concatenate([p * rows + r for p in range(n_var)]), r) for r in per]
+
+    def run(block):
+        idx, r = block
         return _solve_block(kappa[idx], a_conn[idx], b_conn[idx], a_resp[idx], b_exc[idx],
-                            imp=impedances[:, idx], support_x=support_x, xi=xi,
+                            imp=impedances[:, r], support_x=support_x, xi=xi,
                             support_type=support_type, exc_x=exc_x, resp_x=resp_x, patch=patch)
 
     if len(blocks) == 1:
         return run(blocks[0])
-    parts = list(_pool(len(blocks)).map(run, blocks))
-    return np.concatenate(parts, axis=0)
+    out = np.empty((nf, len(resp_x), len(exc_x)), complex)
+    for (idx, _), part in zip(blocks, _pool(len(blocks)).map(run, blocks)):
+        out[idx] = part
+    return out
 
 
 def _kernel(kappa, dist, patch: float = 0.0):
@@ -260,6 +278,24 @@ def _far_reaching(kappa, gap) -> int:
     return max(1, int(reach.sum(axis=1).max()))
 
 
+def _solve_small(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """np.linalg.solve(a, b) for stacks of small systems: a (n, m, m), b (n, m, r). For m <= 2 in
+    closed form (Cramer's rule), which is 3-4x faster than LAPACK called once per 2 x 2 system;
+    a = I + T G0 is far from singular here (its determinant is the support's dynamic stiffness
+    ratio, never zero for a damped pad)."""
+    m = a.shape[-1]
+    if m == 1:
+        return b / a
+    if m == 2:
+        a00, a01, a10, a11 = a[:, 0, 0, None], a[:, 0, 1, None], a[:, 1, 0, None], a[:, 1, 1, None]
+        det = a00 * a11 - a01 * a10
+        out = np.empty(np.broadcast_shapes(a.shape[:1] + (2, 1), b.shape), complex)
+        out[:, 0] = (a11 * b[:, 0] - a01 * b[:, 1]) / det
+        out[:, 1] = (a00 * b[:, 1] - a10 * b[:, 0]) / det
+        return out
+    return np.linalg.solve(a, b)
+
+
 def _sweep(kappa, a_conn, b_conn, xi, support_x, impedances, support_type, g, local_green):
     """Forces on the supports (nf, N, m, E) by a forward Riccati sweep and backward substitution.
 
@@ -282,10 +318,18 @@ def _sweep(kappa, a_conn, b_conn, xi, support_x, impedances, support_type, g, lo
     b_left = b_q * ph_minus
 
     eye = np.eye(m)
-    t_types = np.linalg.solve(eye + impedances @ local_green[None], impedances)   # (T, nf, m, m)
-    ta_left = t_types @ a_left[None]
-    ta_right = t_types @ a_right[None]
-    tg = np.einsum("kfij,fkje->kfie", t_types[support_type], g)                    # (N, nf, m, E)
+    # support_type (P, N): variant p's rows are the block p * rows + (0 ... rows - 1)
+    rows = impedances.shape[1]
+    t_types = np.linalg.solve(eye + impedances @ local_green[None, :rows], impedances)  # (T, rows, m, m)
+    ta_left_types = t_types @ a_left[None, :rows]
+    ta_right_types = t_types @ a_right[None, :rows]
+
+    def of_support(per_type, k):
+        """(nf, ...) rows of support k: each variant's type, its rows."""
+        return per_type[support_type[:, k]].reshape((nf,) + per_type.shape[2:])
+
+    t_sup = t_types[support_type.T].reshape(n_sup, nf, m, m)
+    tg = np.einsum("kfij,fkje->kfie", t_sup, g)                                    # (N, nf, m, E)
     steps = np.exp(-1j * kq[:, None, :] * np.diff(support_x)[None, :, None])      # (nf, N-1, q)
 
     phis = np.empty((n_sup, nf, m, q), complex)
@@ -293,13 +337,13 @@ def _sweep(kappa, a_conn, b_conn, xi, support_x, impedances, support_type, g, lo
     refl = np.zeros((nf, q, q), complex)
     src = np.zeros((nf, q, n_exc), complex)
     for k in range(n_sup):
-        typ = support_type[k]
-        t = t_types[typ]
+        t = t_sup[k]
         w = refl * steps[:, k - 1, None, :] if k > 0 else refl
         taw = t @ (a_right @ w)
         mk = eye + taw @ b_left
-        rhs = np.concatenate([taw + ta_left[typ], tg[k] - ta_right[typ] @ src], axis=2)
-        sol = np.linalg.solve(mk, rhs)
+        rhs = np.concatenate([taw + of_support(ta_left_types, k), tg[k] - of_support(ta_right_types, k) @ src],
+                             axis=2)
+        sol = _solve_small(mk, rhs)
         phis[k], phi0[k] = -sol[:, :, :q], sol[:, :, q:]
         if k < n_sup - 1:
             c = w @ b_left + b_right

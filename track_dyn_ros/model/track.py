@@ -154,21 +154,25 @@ class TrackModel:
             return self.rail.patch_vector(direction, self.patch_length, point)
         return self.rail.excitation_vector(direction, point)
 
-    def _impedances(self, freqs: np.ndarray):
-        """Z = (alpha_p + alpha_s)^-1 per distinct (pad, sleeper) pair, and each support's type."""
+    def _impedances(self, freqs: np.ndarray, variants: Sequence["TrackModel"] | None = None):
+        """Z = (alpha_p + alpha_s)^-1 per distinct (pad, sleeper) pair of this model's supports (or of
+        every one of ``variants``), (T, nf, m, m), and each support's type, (N,) (or (P, N))."""
         _, _, y_points, w_points = self._connections()
         m = 2 * len(y_points)
+        models = [self] if variants is None else list(variants)
         types: dict[tuple[int, int], int] = {}
-        support_type = np.empty(len(self.supports), int)
+        support_type = np.empty((len(models), len(self.supports)), int)
         blocks = []
-        for i, s in enumerate(self.supports):
-            key = (id(s.pad), id(s.sleeper))
-            if key not in types:
-                types[key] = len(blocks)
-                blocks.append(support_impedance(s.pad, s.sleeper, freqs, y_points, w_points,
-                                                self.rail_seat_position))
-            support_type[i] = types[key]
-        return np.stack(blocks) if blocks else np.zeros((0, len(freqs), m, m)), support_type
+        for p, model in enumerate(models):
+            for i, s in enumerate(model.supports):
+                key = (id(s.pad), id(s.sleeper))
+                if key not in types:
+                    types[key] = len(blocks)
+                    blocks.append(support_impedance(s.pad, s.sleeper, freqs, y_points, w_points,
+                                                    self.rail_seat_position))
+                support_type[p, i] = types[key]
+        impedances = np.stack(blocks) if blocks else np.zeros((0, len(freqs), m, m))
+        return impedances, (support_type[0] if variants is None else support_type)
 
     def receptance(self, frequencies_hz, *, excitation_x, response_x,
                    excitation_direction: str | None = None, response_direction: str | None = None,
@@ -221,16 +225,7 @@ class TrackModel:
         for v in variants:
             if len(v.supports) != len(x) or not np.array_equal(v.support_positions, x):
                 raise ValueError("support_sets: every variant must have the same support positions")
-        per_variant = [v._impedances(freqs) for v in variants]
-        if len(x):
-            # combined support types: one per distinct tuple of the variants' types
-            combos = np.stack([st for _, st in per_variant], axis=1)          # (N, P)
-            unique, support_type = np.unique(combos, axis=0, return_inverse=True)
-            impedances = np.stack([np.concatenate([per_variant[p][0][c[p]] for p in range(len(variants))])
-                                   for c in unique])                           # (T, P nf, m, m)
-        else:
-            impedances = np.concatenate([imp for imp, _ in per_variant], axis=1)
-            support_type = np.zeros(0, int)
+        impedances, support_type = self._impedances(freqs, variants)           # (T, nf, m, m), (P, N)
         f_vec = self.load_vector(ed, excitation_point)
         r_vec = self.load_vector(rd, response_point)
         exc_x = np.atleast_1d(np.asarray(excitation_x, float))
@@ -238,7 +233,7 @@ class TrackModel:
         conn, xi, _, _ = self._connections()
         alpha = solve_coupled(self.waves(freqs), support_x=x, connection_vectors=conn,
                               connection_offsets=xi, impedances=impedances,
-                              support_type=support_type.ravel(), excitation_x=exc_x,
+                              support_type=support_type, excitation_x=exc_x,
                               excitation_vectors=np.column_stack([f_vec] * len(exc_x)), response_x=resp_x,
                               response_vectors=np.column_stack([r_vec] * len(resp_x)),
                               patch_length=self.patch_length)
