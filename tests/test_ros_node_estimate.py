@@ -12,8 +12,11 @@ from helpers.ros import Peer, domain_id, ros_env, stop
 from track_dyn_ros.io import bag, convert
 from track_dyn_ros.model.parameters import load_preset
 
+#: The fit of one set takes ~10-30 s of CPU and the diagnosis of it 1-2 min; the tests run in
+#: parallel (pytest-xdist) beside others that use every core, so the waits are generous.
 TIMEOUT_S = 300.0
-pytestmark = [pytest.mark.ros, pytest.mark.slow]
+DIAGNOSIS_TIMEOUT_S = 1200.0
+pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.timeout(1800)]
 
 
 def test_node_publishes_a_real_estimate_and_a_discrepancy_report(tmp_path, monkeypatch, sample_bag):
@@ -41,7 +44,7 @@ def test_node_publishes_a_real_estimate_and_a_discrepancy_report(tmp_path, monke
         assert estimate.pad_stiffness_vertical.standard_error > 0
         assert len(estimate.residual_db) == len(estimate.residual_band_centre_hz) > 10
         request.publish(String(data="test request"))
-        peer.spin_until(lambda: len(reports) == 1, timeout=TIMEOUT_S, what="the discrepancy report")
+        peer.spin_until(lambda: len(reports) == 1, timeout=DIAGNOSIS_TIMEOUT_S, what="the discrepancy report")
         assert len(reports[0].effects_tried) >= 5 and reports[0].misfit_after_db <= reports[0].misfit_before_db
     finally:
         peer.close()

@@ -37,7 +37,9 @@ from track_dyn_ros.io import bag, convert
 
 pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parents[1]
-TIMEOUT_S = 120.0
+#: Waits for a node's start, a burst and a shutdown: generous, since the tests run in parallel
+#: (pytest-xdist) beside others that use every core (6-13 s each on an idle machine).
+TIMEOUT_S = 300.0
 KILL_SEED = 20261217
 N_KILL_POINTS = 20
 
