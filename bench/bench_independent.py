@@ -4,7 +4,10 @@ pad), with its detectability D, what was named, where, the defect-attributable g
 ballast estimates. Writes a markdown table (for bench/RESULTS.md) and a JSON file.
 
     .venv/bin/python bench/bench_independent.py [--cases A_uniform ...] [--seeds 11] [--workers 2] \
-        [--out out/bench_independent]
+        [--baseline closest|default] [--out out/bench_independent]
+
+--baseline default diagnoses from the project's default model (2.5D FE rail, flexible sleepers,
+the paper's pads; 61 sleepers) instead of the closest variant: the false-positive check of issue 12.
 """
 from __future__ import annotations
 
@@ -17,7 +20,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
+from track_dyn_ros.model.spec import ModelSpec  # noqa: E402
+
 from helpers.independent_eval import (  # noqa: E402
+    CLOSEST,
     DETECTABLE,
     UNDETECTABLE,
     attributable_gap_shrink,
@@ -64,15 +70,20 @@ def main(argv=None) -> int:
     parser.add_argument("--cases", nargs="*", default=None, help="case names (default: every committed case)")
     parser.add_argument("--seeds", nargs="*", type=int, default=[11])
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--baseline", choices=("closest", "default"), default="closest",
+                        help="the model diagnosed from: the closest variant, or the default model (FE rail, "
+                             "flexible sleepers; 61 sleepers)")
     parser.add_argument("--out", type=Path, default=Path("out/bench_independent"))
     args = parser.parse_args(argv)
+    baseline = CLOSEST if args.baseline == "closest" else ModelSpec(n_sleepers=CLOSEST.n_sleepers)
     cases = args.cases or available_cases()
     t0 = time.perf_counter()
 
     def report(score):
         print(f"[{time.perf_counter() - t0:6.0f} s] {score.name} seed {score.seed}: named {score.named} "
               f"({verdict(score)}, D {score.detectability:.1f}, {score.cpu_s:.0f} s CPU)", flush=True)
-    results = score_cases(cases, args.seeds, workers=args.workers, initializer=_single_thread, on_score=report)
+    results = score_cases(cases, args.seeds, workers=args.workers, initializer=_single_thread, on_score=report,
+                          baseline=baseline)
     text = table(results)
     print(text)
     args.out.mkdir(parents=True, exist_ok=True)

@@ -7,7 +7,8 @@ Scored as the issue asks: a detectable case (D >= 10) must be named as the right
 within one sleeper, with no other fault named (model-physics effects such as the viscous pad or
 the pad's extent are allowed: they are the simulator's physics, and the report labels them so);
 a uniform track must have no fault named; the defect-attributable gap must shrink by >= 50 %;
-pad and ballast stiffness within 10 % of the truth at the force.
+pad and ballast stiffness within 10 % of the truth at the force. A detectable case the workflow is
+known to miss (KNOWN_MISSES) is scored too, as a strict xfail with the reason.
 """
 import os
 
@@ -30,6 +31,12 @@ pytestmark = [pytest.mark.slow, pytest.mark.timeout(2400)]
 #: spacing whose excited bay is 0.995 x nominal: D = 1.9), where nothing may be named.
 SUBSET = ("A_uniform", "B_uniform", "A_hang_1", "A_pad_missing_1", "B_pad_soft_m1", "A_pad_scatter_40",
           "B_spacing_irregular")
+#: Detectable cases the workflow misses, kept visible as strict xfails (scored with the subset).
+KNOWN_MISSES = {
+    "B_hang_p2": "the voided sleeper's pitch (~67 Hz; no model here lets a sleeper pitch) leaves residuals 3x "
+                 "the noise, and the model-form floor they raise keeps the right sleeper's dBIC at -5 "
+                 "(bench/RESULTS.md, the hanging-sleeper cases)",
+}
 #: Why the pad-stiffness criterion is ill-posed for a pad scatter: the track's response weights the
 #: few pads near the force, whose own median scatters about the median of 21 pads by about
 #: sigma_ln * 1.25 / sqrt(6) = 20 % at sigma_ln = 0.4; the fitted (uniform) pad stiffness is such a
@@ -46,9 +53,9 @@ def _single_thread():
 
 @pytest.fixture(scope="module")
 def scores():
-    missing = [c for c in SUBSET if c not in available_cases()]
+    missing = [c for c in (*SUBSET, *KNOWN_MISSES) if c not in available_cases()]
     assert not missing, f"CI subset cases not committed: {missing}"
-    results = {s.name: s for s in score_cases(SUBSET, workers=min(2, os.cpu_count() or 1),
+    results = {s.name: s for s in score_cases((*SUBSET, *KNOWN_MISSES), workers=min(2, os.cpu_count() or 1),
                                                  initializer=_single_thread)}
     for s in results.values():
         print(f"{s.name}: D {s.detectability:.0f}, named {s.named}, locations {s.locations}, gap "
@@ -58,7 +65,8 @@ def scores():
     return results
 
 
-@pytest.mark.parametrize("name", SUBSET)
+@pytest.mark.parametrize("name", [*SUBSET, *(pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=why))
+                                              for n, why in KNOWN_MISSES.items())])
 def test_the_case_is_diagnosed_right(scores, name):
     s = scores[name]
     if s.kind == "uniform" or s.detectability < UNDETECTABLE:

@@ -178,24 +178,25 @@ def noise_free_prediction(case: IndependentCase, fitter: EffectFitter) -> np.nda
 
 
 @lru_cache(maxsize=None)
-def twin_gap_db(twin: str, seed: int) -> float:
+def twin_gap_db(twin: str, seed: int, baseline: ModelSpec = CLOSEST) -> float:
     """RMS(fit - truth) of the workflow's final model on the uniform twin: what the same workflow
     leaves on a track without the defect (the model-form part of a defect case's gap)."""
     case = load_case(twin)
     fitter = fitter_for(case, seed)
-    report = diagnose(fitter, directions=fitter.directions, baseline=CLOSEST)
+    report = diagnose(fitter, directions=fitter.directions, baseline=baseline)
     return _gap(fitter, report.final, noise_free_prediction(case, fitter))
 
 
 def score_case(name: str, seed: int = SEEDS[0], *, keep_report: bool = False,
-               twin_gap: float | None = None) -> CaseScore:
-    """Diagnose one case from the closest variant and score it. ``twin_gap``: the uniform twin's
-    final gap, if already known (the twin's own score's ``gap_case_db``), else it is computed."""
+               twin_gap: float | None = None, baseline: ModelSpec = CLOSEST) -> CaseScore:
+    """Diagnose one case from ``baseline`` (the closest variant unless given) and score it.
+    ``twin_gap``: the uniform twin's final gap, if already known (the twin's own score's
+    ``gap_case_db``), else it is computed."""
     import time
     t0 = time.perf_counter()
     case = load_case(name)
     fitter = fitter_for(case, seed)
-    report = diagnose(fitter, directions=fitter.directions, baseline=CLOSEST)
+    report = diagnose(fitter, directions=fitter.directions, baseline=baseline)
     elapsed = time.perf_counter() - t0
     named = report.effects_named
     faults = tuple(n for n in named if EFFECTS[n].is_fault)
@@ -215,7 +216,7 @@ def score_case(name: str, seed: int = SEEDS[0], *, keep_report: bool = False,
     if twin.name == case.name:
         gap_twin = gap_case
     else:
-        gap_twin = twin_gap_db(twin.name, seed) if twin_gap is None else twin_gap
+        gap_twin = twin_gap_db(twin.name, seed, baseline) if twin_gap is None else twin_gap
     estimates = {k: v for k, v in values.items() if k in fitter.free}
     return CaseScore(
         name=name, kind=case.kind, seed=seed, detectability=case_detectability(case, seed), named=named,
@@ -284,21 +285,22 @@ def coverage_fits(name: str, seed: int, *, model: ModelSpec = COVERAGE_SPEC, opt
     return out
 
 
-def score_cases(names, seeds=(SEEDS[0],), *, workers: int = 2, initializer=None, on_score=None) -> list[CaseScore]:
-    """Score several cases in ``workers`` processes: the uniform twins first, their final gaps
-    then given to the defect cases (so no twin is diagnosed twice)."""
+def score_cases(names, seeds=(SEEDS[0],), *, workers: int = 2, initializer=None, on_score=None,
+                baseline: ModelSpec = CLOSEST) -> list[CaseScore]:
+    """Score several cases in ``workers`` processes, diagnosed from ``baseline``: the uniform twins
+    first, their final gaps then given to the defect cases (so no twin is diagnosed twice)."""
     from concurrent.futures import ProcessPoolExecutor
     jobs = [(n, s) for n in names for s in seeds]
     twins = {(twin_of(load_case(n)), s) for n, s in jobs}
     first = [j for j in jobs if j in twins] + [t for t in sorted(twins) if t not in jobs]
     done: dict[tuple[str, int], CaseScore] = {}
     with ProcessPoolExecutor(max(1, workers), initializer=initializer) as pool:
-        for (n, s), score in zip(first, pool.map(_score_job, [(n, s, None) for n, s in first])):
+        for (n, s), score in zip(first, pool.map(_score_job, [(n, s, None, baseline) for n, s in first])):
             done[(n, s)] = score
             if on_score and (n, s) in jobs:
                 on_score(score)
         rest = [(n, s) for n, s in jobs if (n, s) not in done]
-        args = [(n, s, done[(twin_of(load_case(n)), s)].gap_case_db) for n, s in rest]
+        args = [(n, s, done[(twin_of(load_case(n)), s)].gap_case_db, baseline) for n, s in rest]
         for (n, s), score in zip(rest, pool.map(_score_job, args)):
             done[(n, s)] = score
             if on_score:
@@ -308,9 +310,9 @@ def score_cases(names, seeds=(SEEDS[0],), *, workers: int = 2, initializer=None,
 
 def _score_job(args) -> CaseScore:
     import time
-    name, seed, twin_gap = args
+    name, seed, twin_gap, baseline = args
     t0 = time.process_time()
-    score = score_case(name, seed, twin_gap=twin_gap)
+    score = score_case(name, seed, twin_gap=twin_gap, baseline=baseline)
     score.cpu_s = time.process_time() - t0
     return score
 
