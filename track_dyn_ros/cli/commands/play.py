@@ -73,6 +73,9 @@ def run(args: argparse.Namespace) -> int:
         publishers = {}
         for topic in dict.fromkeys(args.topic or r.topic for r in records):
             publishers[topic] = node.create_publisher(MeasurementSet, topic, qos)
+        # /clock first, and matched before the first set: a sim-time node that gets a set before any
+        # /clock has time 0 (seen under load, when discovery of a late /clock publisher lagged)
+        clock = _ClockPublisher(node, args.clock, records[0].log_time_ns) if args.clock else None
         if args.wait_for_subscriber > 0:
             deadline = time.monotonic() + args.wait_for_subscriber
             while any(p.get_subscription_count() == 0 for p in publishers.values()):
@@ -83,7 +86,8 @@ def run(args: argparse.Namespace) -> int:
                           f"with the same ROS_DOMAIN_ID?)", file=sys.stderr)
                     return 1
                 time.sleep(0.05)
-        clock = _ClockPublisher(node, args.clock, records[0].log_time_ns) if args.clock else None
+            while clock is not None and clock.subscribers() == 0 and time.monotonic() < deadline:
+                time.sleep(0.05)        # none after the wait: no sim-time node listens, play on
         start_wall = time.monotonic()
         start_log = records[0].log_time_ns
         if clock is not None:
@@ -133,10 +137,15 @@ class _ClockPublisher:
         self._start_wall = 0.0
         self._rate: float | None = None
 
+    def subscribers(self) -> int:
+        return self._publisher.get_subscription_count()
+
     def start(self, start_wall: float, rate: float | None) -> None:
         self._start_wall, self._rate = start_wall, rate
         self._publish(self._start_ns)
         self._thread.start()
+        # let the subscribers' time sources take the start time before the first set arrives
+        time.sleep(min(self._period, 0.1))
 
     def advance_to(self, time_ns: int) -> None:
         self._publish(time_ns)
