@@ -108,9 +108,6 @@ class EffectFitter:
         space = self._space(spec, values)          # x = 0 is ``values`` itself
         return self._objective(spec, space, self._locations(spec, values)).raw(np.zeros(space.size)) + self.measured
 
-    def _cost(self, spec: ModelSpec, values: Mapping[str, float]) -> float:
-        return float(self._costs(spec, [values])[0])
-
     def _costs(self, spec: ModelSpec, points: Sequence[Mapping[str, float]]) -> np.ndarray:
         """Whitened sum of squared residuals at each of ``points`` (track and effect values, the
         rest from the base and the spec), solved together: the trials of a start search differ

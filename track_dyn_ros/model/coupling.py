@@ -80,11 +80,9 @@ def solve_coupled(waves: FreeRailWaves, *, support_x, connection_vectors, connec
     excitation_x (E,), excitation_vectors (n, E): the external unit forces (one at a time).
     response_x (R,), response_vectors (n, R): where and what to observe.
     Several variants of the supports on the same geometry (e.g. the parameter sets of a Jacobian,
-    or a voided sleeper at each trial location) are solved in one sweep, in either of two forms:
-    impedances for P nf "frequencies" (P blocks of the waves' nf frequencies one after the other)
-    with one support_type (N,); or impedances (T, nf, m, m) with support_type (P, N), variant p's
-    support k being of type support_type[p, k] (the types of all variants in one list: its cost
-    is linear in P however many types the variants have between them). The result has P nf rows.
+    or a voided sleeper at each trial location) are solved in one sweep with support_type (P, N):
+    variant p's support k is of type support_type[p, k] (the types of all variants in one list, so
+    the cost is linear in P); the result has P nf rows, variant p's frequencies one block.
     patch_length (m): > 0 spreads each external force uniformly over that length along x and
     averages each response over the same length (a contact patch: hammer tip, accelerometer base;
     the vectors give its extent across the section); 0: point loads and point responses.
@@ -100,10 +98,9 @@ def solve_coupled(waves: FreeRailWaves, *, support_x, connection_vectors, connec
     support_type = np.asarray(support_type, int)
     nf, m = len(waves.frequencies_hz), conn.shape[1]
     if support_type.ndim == 1:
-        # P blocks of rows sharing one type per support: one "variant" of P nf rows
-        support_type = support_type[None, :]
-    elif support_type.ndim != 2 or impedances.shape[1] != nf:
-        raise ValueError(f"support_type: (N,) or (P, N) with impedances (types, {nf}, m, m) expected")
+        support_type = support_type[None, :]          # one variant
+    elif support_type.ndim != 2:
+        raise ValueError("support_type: (N,) or (P, N) expected")
     if support_type.shape[1] != len(support_x):
         raise ValueError(f"support_type: one entry per support expected ({len(support_x)}), "
                          f"got {support_type.shape[1]}")
@@ -112,9 +109,9 @@ def solve_coupled(waves: FreeRailWaves, *, support_x, connection_vectors, connec
         raise ValueError(f"patch_length: must be >= 0 m, got {patch_length!r}")
     if len(support_x) > 1 and np.any(np.diff(support_x) <= 0):
         raise ValueError("support_x: must be strictly increasing")
-    if impedances.ndim != 4 or impedances.shape[2:] != (m, m) or impedances.shape[1] % nf:
-        raise ValueError(f"impedances: expected shape (types, P*{nf}, {m}, {m}), got {impedances.shape}")
-    repeat = support_type.shape[0] * impedances.shape[1] // nf
+    if impedances.ndim != 4 or impedances.shape[1:] != (nf, m, m):
+        raise ValueError(f"impedances: expected shape (types, {nf}, {m}, {m}), got {impedances.shape}")
+    repeat = support_type.shape[0]
     if exc_v.shape[1] != len(exc_x) or resp_v.shape[1] != len(resp_x):
         raise ValueError("excitation/response vectors: one column per position expected")
     for vec, what in ((conn, "connection_vectors"), (resp_v, "response_vectors"),
@@ -141,7 +138,7 @@ def solve_coupled(waves: FreeRailWaves, *, support_x, connection_vectors, connec
         threads = 1
 
     n_var, rows = len(support_type), impedances.shape[1]
-    # a block: the same impedance rows (frequencies) of every variant
+    # a block: the same frequencies of every variant
     per = np.array_split(np.arange(rows), min(threads, rows))
     blocks = [(np.concatenate([p * rows + r for p in range(n_var)]), r) for r in per]
 
@@ -289,7 +286,7 @@ def _solve_small(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     if m == 2:
         a00, a01, a10, a11 = a[:, 0, 0, None], a[:, 0, 1, None], a[:, 1, 0, None], a[:, 1, 1, None]
         det = a00 * a11 - a01 * a10
-        out = np.empty(np.broadcast_shapes(a.shape[:1] + (2, 1), b.shape), complex)
+        out = np.empty(b.shape, complex)
         out[:, 0] = (a11 * b[:, 0] - a01 * b[:, 1]) / det
         out[:, 1] = (a00 * b[:, 1] - a10 * b[:, 0]) / det
         return out
@@ -325,7 +322,9 @@ def _sweep(kappa, a_conn, b_conn, xi, support_x, impedances, support_type, g, lo
     ta_right_types = t_types @ a_right[None, :rows]
 
     def of_support(per_type, k):
-        """(nf, ...) rows of support k: each variant's type, its rows."""
+        """(nf, ...) rows of support k: each variant's type, its rows (a view for one variant)."""
+        if len(support_type) == 1:
+            return per_type[support_type[0, k]]
         return per_type[support_type[:, k]].reshape((nf,) + per_type.shape[2:])
 
     t_sup = t_types[support_type.T].reshape(n_sup, nf, m, m)
