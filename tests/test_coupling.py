@@ -106,7 +106,7 @@ class DenseTrack:
                                   for j in range(m)], axis=1)                 # (nf, m)
             alpha_p = np.zeros((nf, m, m), complex)
             alpha_p[:, np.arange(m), np.arange(m)] = 1.0 / k_springs
-            alpha_s = s.sleeper.receptance(freqs, model.rail_seat_position + y[:half])
+            alpha_s = s.sleeper.receptance(freqs, model.rail_seat_position + y[:half], xi[:half])
             sl = slice(k * m, (k + 1) * m)
             z[:, sl, sl] = np.linalg.inv(alpha_p + alpha_s)                # Z, Eq. 7
         self.z = z

@@ -146,6 +146,50 @@ def test_the_pad_extent_is_a_rotational_stiffness_of_k_w2_over_12():
     assert _db(_point(model), _point(_model())).max() > 0.5
 
 
+def test_a_pad_over_a_pitching_sleeper_condenses_to_the_rigid_block_closed_form():
+    # one support with the pad's extent: two half-pads k/2 at x = -a, +a (a = w/sqrt(12)) between
+    # the rail and a rigid block (heave w, pitch theta). Condense the 4-DOF dynamic stiffness
+    # [u1, u2, w, theta] onto the rail points (u1, u2) -- a different method from the receptance
+    # inversion the model uses -- and compare; then a voided block pitches at
+    # sqrt(k w^2/12 / J) / (2 pi) with the rail clamped
+    from track_dyn_ros.model.track import support_impedance
+    w_pad = 0.15
+    model = _model("pad_extent", pad_extent_m=w_pad)
+    conn, xi, y, weights = model._connections()
+    support = model.supports[0]
+    f = np.array([30.0, 90.0, 300.0, 1500.0])
+    z = support_impedance(support.pad, support.sleeper, f, y, weights, model.rail_seat_position, xi[: len(y)])
+    vertical = slice(len(y), None)
+    s = support.sleeper
+    a = w_pad / np.sqrt(12.0)
+    assert np.allclose(sorted(xi[: len(y)]), [-a, a])
+    kp = support.pad.complex_stiffness(f, "vertical") / 2
+    om = 2 * np.pi * f
+    for i in range(len(f)):
+        x = np.array([-a, a]) if xi[0] < 0 else np.array([a, -a])
+        d = np.zeros((4, 4), complex)
+        for j in range(2):                          # spring j: rail u_j to the block's w + x_j theta
+            g = np.zeros(4)
+            g[j], g[2], g[3] = 1.0, -1.0, -x[j]
+            d += kp[i] * np.outer(g, g)
+        d[2, 2] += s.stiffness_vertical + 1j * om[i] * s.damping_vertical - om[i] ** 2 * s.mass
+        d[3, 3] += s.pitch_stiffness + 1j * om[i] * s.pitch_damping - om[i] ** 2 * s.pitch_inertia
+        condensed = d[:2, :2] - d[:2, 2:] @ np.linalg.solve(d[2:, 2:], d[2:, :2])
+        np.testing.assert_allclose(z[i][vertical, vertical], condensed, rtol=1e-9)
+    # voided and undamped: the antisymmetric impedance has its pole at the pitch frequency
+    from track_dyn_ros.model.pad import RailPad
+    from track_dyn_ros.model.sleeper import MassSleeper
+    void = replace(s, stiffness_vertical=0.0, damping_vertical=0.0, pitch_stiffness=0.0, pitch_damping=0.0)
+    pad = RailPad(**{**PARAMS.pad.to_dict(), "loss_factor_vertical": 0.0, "loss_factor_lateral": 0.0})
+    k = pad.complex_stiffness([1.0], "vertical").real[0]
+    f_pitch = np.sqrt(k * w_pad**2 / 12 / void.pitch_inertia) / (2 * np.pi)
+    grid = f_pitch * np.linspace(0.9, 1.1, 2001)
+    zz = support_impedance(pad, void, grid, y, weights, model.rail_seat_position, xi[: len(y)])[:, vertical, vertical]
+    anti = np.abs(zz[:, 0, 0] - zz[:, 0, 1])
+    assert grid[np.argmax(anti)] == pytest.approx(f_pitch, rel=2e-4)
+    assert isinstance(void, MassSleeper) and 80.0 < f_pitch < 200.0
+
+
 def test_a_ballast_gradient_scales_the_ballast_exponentially_from_the_force():
     g = 0.04
     model, base = _model("ballast_gradient", ballast_gradient_per_m=g), _model()

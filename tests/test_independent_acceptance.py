@@ -26,17 +26,16 @@ from helpers.independent_eval import (
 #: the acceptance): the per-test limit is about 3x that.
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(2400)]
 
-#: The CI subset: both uniform tracks, a hanging sleeper in the excited bay, a missing and a very
-#: soft pad (located faults), a pad scatter, and a case the workflow's data cannot see (irregular
-#: spacing whose excited bay is 0.995 x nominal: D = 1.9), where nothing may be named.
-SUBSET = ("A_uniform", "B_uniform", "A_hang_1", "A_pad_missing_1", "B_pad_soft_m1", "A_pad_scatter_40",
-          "B_spacing_irregular")
-#: Detectable cases the workflow misses, kept visible as strict xfails (scored with the subset).
-KNOWN_MISSES = {
-    "B_hang_p2": "the voided sleeper's pitch (~67 Hz; no model here lets a sleeper pitch) leaves residuals 3x "
-                 "the noise, and the model-form floor they raise keeps the right sleeper's dBIC at -5 "
-                 "(bench/RESULTS.md, the hanging-sleeper cases)",
-}
+#: The CI subset: both uniform tracks, a hanging sleeper in the excited bay and one 1.5 spans from
+#: the force, a missing and a very soft pad (located faults), a pad scatter, and a case the
+#: workflow's data cannot see (irregular spacing whose excited bay is 0.995 x nominal: D = 1.9),
+#: where nothing may be named.
+SUBSET = ("A_uniform", "B_uniform", "A_hang_1", "B_hang_p2", "A_pad_missing_1", "B_pad_soft_m1",
+          "A_pad_scatter_40", "B_spacing_irregular")
+#: Detectable cases the workflow misses, kept visible as strict xfails (scored with the subset):
+#: none at present (B_hang_p2 was one until the start search refined the support fraction at the
+#: chosen sleeper, bench/RESULTS.md).
+KNOWN_MISSES: dict[str, str] = {}
 #: Why the pad-stiffness criterion is ill-posed for a pad scatter: the track's response weights the
 #: few pads near the force, whose own median scatters about the median of 21 pads by about
 #: sigma_ln * 1.25 / sqrt(6) = 20 % at sigma_ln = 0.4; the fitted (uniform) pad stiffness is such a

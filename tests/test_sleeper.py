@@ -524,6 +524,35 @@ def test_mass_sleeper_from_track_parameters():
     assert flexible.ballast_damping_lateral == 157e3 and flexible.mass == pytest.approx(300.0, rel=1e-3)
 
 
+def test_a_mass_sleeper_pitches_as_a_rigid_block_on_a_winkler_bed():
+    # the rigid block of Table 1 (0.245 m along the rail, 0.185 m high, 150 kg per rail seat):
+    # J = m (b^2 + h^2)/12 = 1.1781 kg m^2, the value rolland's FDM cases use; the bed's moment
+    # k b^2/12 is the integral of k/b x^2 over the breadth
+    mass = MassSleeper.from_track(TRACK_A)
+    b = TABLE_1.breadth
+    assert mass.pitch_inertia == pytest.approx(150.0 * (0.245**2 + 0.185**2) / 12) == pytest.approx(1.1781, abs=1e-4)
+    x = np.linspace(-b / 2, b / 2, 20001)
+    assert mass.pitch_stiffness == pytest.approx(np.trapezoid(mass.stiffness_vertical / b * x**2, x), rel=1e-6)
+    assert mass.pitch_damping == pytest.approx(mass.damping_vertical * b**2 / 12)
+    # w(x) = w + x theta: points at offsets move as the block's translation plus its pitch
+    f = np.array([40.0, 150.0, 900.0])
+    w = 2 * np.pi * f
+    offsets = np.array([-0.05, 0.0, 0.08])
+    alpha = mass.receptance(f, [0.5, 0.5, 0.5], offsets)
+    heave = 1 / (mass.stiffness_vertical + 1j * w * mass.damping_vertical - w**2 * mass.mass)
+    pitch = 1 / (mass.pitch_stiffness + 1j * w * mass.pitch_damping - w**2 * mass.pitch_inertia)
+    np.testing.assert_allclose(alpha[:, 3:, 3:], heave[:, None, None] + pitch[:, None, None]
+                               * np.outer(offsets, offsets)[None], rtol=1e-12)
+    np.testing.assert_allclose(alpha[:, :3, :3], mass.receptance(f, [0.5] * 3)[:, :3, :3], rtol=1e-12)
+    # no offsets, or no pitch inertia: the rigid point model of the paper
+    np.testing.assert_array_equal(mass.receptance(f, [0.5, 1.0]), mass.receptance(f, [0.5, 1.0], [0.0, 0.0]))
+    rigid = MassSleeper(mass=150.0, stiffness_vertical=62.5e6, damping_vertical=150e3,
+                        stiffness_lateral=40e6, damping_lateral=80e3)
+    np.testing.assert_array_equal(rigid.receptance(f, [0.5] * 3, offsets), rigid.receptance(f, [0.5] * 3))
+    with pytest.raises(ValueError, match="offsets_m"):
+        mass.receptance(f, [0.5], [np.nan])
+
+
 # --- input validation -----------------------------------------------------------------------------
 
 def test_invalid_inputs_are_rejected():

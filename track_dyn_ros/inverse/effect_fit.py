@@ -30,6 +30,10 @@ from track_dyn_ros.model.parameters import TrackParameters
 from track_dyn_ros.model.spec import ModelSpec
 
 
+#: Values of a located effect's continuous parameter tried at the chosen location (start search).
+REFINE_POINTS = 9
+
+
 @dataclass
 class EffectFitter:
     """Fits model specifications to one track's measurement sets: ``fitter(spec, start) -> CandidateFit``.
@@ -157,6 +161,15 @@ class EffectFitter:
                 costs = self._costs(spec, [{**start, **t} for t in trials])
                 if np.isfinite(costs).any():
                     chosen = trials[int(np.argmin(costs))]
+                # 3 values beside a location are coarse, and the misfit of e.g. a voided sleeper's
+                # support fraction has several minima (its heave and pitch resonances move through
+                # the band): at the chosen location, refine each on a finer grid
+                if any(p.integer for p in block):
+                    for p in (p for p in block if not p.integer):
+                        trials = [{**chosen, p.name: float(v)} for v in p.grid(REFINE_POINTS)]
+                        costs = self._costs(spec, [{**start, **t} for t in trials])
+                        if np.isfinite(costs).any():
+                            chosen = trials[int(np.argmin(costs))]
         return {k: v for k, v in chosen.items() if k not in start}
 
     def __call__(self, spec: ModelSpec, start: Mapping[str, float] | None = None, *,

@@ -54,6 +54,15 @@ A rigid mass on a lumped ballast spring and dashpot in each direction; every poi
 y and z do not couple: ``alpha = 1 / (k + i omega c - omega^2 m)``. The paper's version carries
 half the sleeper per rail seat: 150 kg on k = s L/2, c = c' L/2 (62.5 MN/m, 150 kN s/m for
 50 MN/m^2, 120 kN s/m^2).
+
+Pitch. Points may also lie at offsets x along the rail (a pad spread over the rail seat, several
+pad lines). A rigid block of breadth b (along the rail) and height h on a uniform (Winkler) ballast
+bed then also rotates about the sleeper axis: inertia J = m (b^2 + h^2)/12, ballast stiffness and
+damping k b^2/12 and c b^2/12 (the bed's second moment over the breadth). Vertical points then move
+by w + x theta: ``alpha_zz[i, j] = 1/(k + i omega c - omega^2 m) + x_i x_j / (k_t + i omega c_t -
+omega^2 J)``. A well-supported sleeper hardly pitches (the pads' rotational stiffness is small
+beside the bed's); a voided one pitches on the pads alone, a light mode at 50-150 Hz. The y block
+stays rigid in yaw. With pitch_inertia 0 the sleeper is rigid in pitch (offsets ignored).
 """
 from __future__ import annotations
 
@@ -76,9 +85,10 @@ _gbsv = la.get_lapack_funcs("gbsv", dtype=complex)  # banded LU with partial piv
 
 
 class SleeperModel(Protocol):
-    """What the track model needs from a sleeper."""
+    """What the track model needs from a sleeper: the receptance between top-surface points at
+    ``positions_m`` along its axis and, optionally, ``offsets_m`` along the rail (pitch)."""
 
-    def receptance(self, frequencies_hz: Any, positions_m: Any) -> np.ndarray: ...
+    def receptance(self, frequencies_hz: Any, positions_m: Any, offsets_m: Any = None) -> np.ndarray: ...
 
 
 # --- input checks ------------------------------------------------------------------------------
@@ -267,12 +277,13 @@ class FlexibleSleeper:
 
     # -- the solve ----------------------------------------------------------------------------
 
-    def receptance(self, frequencies_hz: Any, positions_m: Any) -> np.ndarray:
+    def receptance(self, frequencies_hz: Any, positions_m: Any, offsets_m: Any = None) -> np.ndarray:
         """Receptance matrix (nf, 2m, 2m) complex, m/N, between the top-surface points at
         ``positions_m`` (m from one end): DOF order [y_0..y_{m-1}, z_0..z_{m-1}], y along the
         sleeper axis (displacement u_top = u - h/2 psi), z vertical (w). Exact for the model of the
         module docstring. 0 Hz is allowed only with vertical and lateral ballast stiffness
-        (otherwise a rigid-body mode is unrestrained)."""
+        (otherwise a rigid-body mode is unrestrained). ``offsets_m`` (along the rail) are accepted
+        and ignored: the beam has no twist about its axis, so it is rigid in pitch."""
         f = _frequencies(frequencies_hz)
         x = _positions(positions_m, self.length)
         if np.any(f == 0.0) and not (self.ballast_stiffness_vertical > 0.0
@@ -426,6 +437,10 @@ class MassSleeper:
     damping_vertical: float
     stiffness_lateral: float
     damping_lateral: float
+    #: pitch about the sleeper axis (module docstring): kg m^2, N m/rad, N m s/rad; 0 = rigid
+    pitch_inertia: float = 0.0
+    pitch_stiffness: float = 0.0
+    pitch_damping: float = 0.0
 
     def __repr__(self) -> str:
         return scalar_fields_repr(self)
@@ -433,7 +448,7 @@ class MassSleeper:
     def __post_init__(self) -> None:
         object.__setattr__(self, "mass", _positive("mass", self.mass))
         for name in ("stiffness_vertical", "damping_vertical", "stiffness_lateral",
-                     "damping_lateral"):
+                     "damping_lateral", "pitch_inertia", "pitch_stiffness", "pitch_damping"):
             object.__setattr__(self, name, _non_negative(name, getattr(self, name)))
 
     @classmethod
@@ -449,15 +464,17 @@ class MassSleeper:
         if not (math.isfinite(share) and 0.0 < share <= 1.0):
             raise ValueError(f"share: must be in (0, 1] (got {share!r})")
         ballast_length = share * float(sleeper.length)
-        return cls(mass=share * float(sleeper.mass),
-                   stiffness_vertical=_non_negative("ballast_stiffness_vertical",
-                                                    ballast_stiffness_vertical) * ballast_length,
-                   damping_vertical=_non_negative("ballast_damping_vertical",
-                                                  ballast_damping_vertical) * ballast_length,
+        mass = share * float(sleeper.mass)
+        k_v = _non_negative("ballast_stiffness_vertical", ballast_stiffness_vertical) * ballast_length
+        c_v = _non_negative("ballast_damping_vertical", ballast_damping_vertical) * ballast_length
+        b2 = float(sleeper.breadth) ** 2
+        return cls(mass=mass, stiffness_vertical=k_v, damping_vertical=c_v,
                    stiffness_lateral=_non_negative("ballast_stiffness_lateral",
                                                    ballast_stiffness_lateral) * ballast_length,
                    damping_lateral=_non_negative("ballast_damping_lateral",
-                                                 ballast_damping_lateral) * ballast_length)
+                                                 ballast_damping_lateral) * ballast_length,
+                   pitch_inertia=mass * (b2 + float(sleeper.height) ** 2) / 12,
+                   pitch_stiffness=k_v * b2 / 12, pitch_damping=c_v * b2 / 12)
 
     @classmethod
     def from_track(cls, track: Any, *, share: float = 0.5) -> "MassSleeper":
@@ -468,12 +485,17 @@ class MassSleeper:
             ballast_stiffness_lateral=track.ballast_stiffness_lateral,
             ballast_damping_lateral=track.ballast_damping_lateral, share=share)
 
-    def receptance(self, frequencies_hz: Any, positions_m: Any) -> np.ndarray:
+    def receptance(self, frequencies_hz: Any, positions_m: Any, offsets_m: Any = None) -> np.ndarray:
         """Receptance matrix (nf, 2m, 2m) complex, m/N, DOF order [y_0..y_{m-1}, z_0..z_{m-1}]:
-        1/(k + i omega c - omega^2 m) in every y-y and every z-z entry, zero between y and z.
-        ``positions_m`` only sets m (a rigid mass moves alike everywhere)."""
+        1/(k + i omega c - omega^2 m) in every y-y and every z-z entry, zero between y and z, plus
+        the pitch term x_i x_j / (k_t + i omega c_t - omega^2 J) in z-z for points at ``offsets_m``
+        along the rail (module docstring). ``positions_m`` only sets m (a rigid block moves alike
+        all along its axis)."""
         f = _frequencies(frequencies_hz)
         x = _positions(positions_m, None)
+        offsets = None if offsets_m is None else np.broadcast_to(np.asarray(offsets_m, float), x.shape)
+        if offsets is not None and not np.all(np.isfinite(offsets)):
+            raise ValueError("offsets_m: must be finite")
         omega = 2 * np.pi * f
         lateral = self.stiffness_lateral + 1j * omega * self.damping_lateral - omega**2 * self.mass
         vertical = self.stiffness_vertical + 1j * omega * self.damping_vertical - omega**2 * self.mass
@@ -484,6 +506,12 @@ class MassSleeper:
         out = np.zeros((f.size, 2 * m, 2 * m), dtype=complex)
         out[:, :m, :m] = (1.0 / lateral)[:, None, None]
         out[:, m:, m:] = (1.0 / vertical)[:, None, None]
+        if offsets is not None and self.pitch_inertia > 0.0 and np.any(offsets != 0.0):
+            pitch = self.pitch_stiffness + 1j * omega * self.pitch_damping - omega**2 * self.pitch_inertia
+            if np.any(pitch == 0.0):
+                raise ValueError("frequencies_hz: the sleeper's pitch is singular there "
+                                 "(0 Hz without ballast, or an undamped resonance)")
+            out[:, m:, m:] += (offsets[:, None] * offsets[None, :])[None] / pitch[:, None, None]
         return out
 
 

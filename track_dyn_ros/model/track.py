@@ -157,8 +157,9 @@ class TrackModel:
     def _impedances(self, freqs: np.ndarray, variants: Sequence["TrackModel"] | None = None):
         """Z = (alpha_p + alpha_s)^-1 per distinct (pad, sleeper) pair of this model's supports (or of
         every one of ``variants``), (T, nf, m, m), and each support's type, (N,) (or (P, N))."""
-        _, _, y_points, w_points = self._connections()
+        _, xi, y_points, w_points = self._connections()
         m = 2 * len(y_points)
+        x_points = xi[: len(y_points)]
         models = [self] if variants is None else list(variants)
         types: dict[tuple[int, int], int] = {}
         support_type = np.empty((len(models), len(self.supports)), int)
@@ -169,7 +170,7 @@ class TrackModel:
                 if key not in types:
                     types[key] = len(blocks)
                     blocks.append(support_impedance(s.pad, s.sleeper, freqs, y_points, w_points,
-                                                    self.rail_seat_position))
+                                                    self.rail_seat_position, x_points))
                 support_type[p, i] = types[key]
         impedances = np.stack(blocks) if blocks else np.zeros((0, len(freqs), m, m))
         return impedances, (support_type[0] if variants is None else support_type)
@@ -345,17 +346,19 @@ class TrackResponse:
 
 # ---------------------------------------------------------------------- building blocks
 def support_impedance(pad: RailPad | None, sleeper, freqs: np.ndarray, y_points: np.ndarray,
-                      w_points: np.ndarray, rail_seat_position: float) -> np.ndarray:
-    """Z = (alpha_p + alpha_s)^-1 = (I + K_p alpha_s)^-1 K_p for one support, (nf, m, m).
+                      w_points: np.ndarray, rail_seat_position: float,
+                      x_points: np.ndarray | None = None) -> np.ndarray:
+    """Z = (alpha_p + alpha_s)^-1 = (I + K_p alpha_s)^-1 K_p for one support, (nf, m, m) (Eq. 6).
 
     The springs (DOF order [y_0.., z_0..]) carry ``w_points`` of the pad stiffness; the sleeper is
-    seen at positions rail_seat_position + y along its axis. A missing pad gives Z = 0."""
+    seen at positions rail_seat_position + y along its axis and ``x_points`` along the rail (the
+    pad lines' offsets, which a pitching sleeper feels). A missing pad gives Z = 0."""
     nf, p = len(freqs), len(y_points)
     if pad is None:
         return np.zeros((nf, 2 * p, 2 * p), complex)
     kp = np.concatenate([w_points[None, :] * pad.complex_stiffness(freqs, Direction.LATERAL)[:, None],
                          w_points[None, :] * pad.complex_stiffness(freqs, Direction.VERTICAL)[:, None]], axis=1)
-    alpha_s = sleeper.receptance(freqs, rail_seat_position + y_points)     # (nf, 2p, 2p)
+    alpha_s = sleeper.receptance(freqs, rail_seat_position + y_points, x_points)   # (nf, 2p, 2p)
     eye = np.eye(2 * p)
     kdiag = kp[:, :, None] * eye[None]
     return np.linalg.solve(eye[None] + kp[:, :, None] * alpha_s, kdiag)
