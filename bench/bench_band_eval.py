@@ -7,7 +7,9 @@ default model: 2.5D FE rail mesh 1, 131 flexible sleepers; waves cached = the se
 * band-converged: TrackModel.decay_rate() with its default adaptive band grid (0.1 dB), and with 32
   equal steps per band (within 0.02 dB of 256 steps, docs/measurement.md).
 
-    .venv/bin/python bench/bench_band_eval.py [--rail fe|beam] [--repeats 3]
+    .venv/bin/python bench/bench_band_eval.py [--rail fe|beam] [--spec default|converged] [--repeats 3]
+
+``--spec converged``: ModelSpec.converged() (pads over the foot width, 20 mm patch, all waves).
 """
 from __future__ import annotations
 
@@ -46,9 +48,11 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--rail", default="fe")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--spec", choices=("default", "converged"), default="default")
     args = ap.parse_args()
     params = load_preset("track_a")
-    spec = ModelSpec(rail=args.rail, sleeper="flexible" if args.rail == "fe" else "mass")
+    kinds = dict(rail=args.rail, sleeper="flexible" if args.rail == "fe" else "mass")
+    spec = ModelSpec.converged(**kinds) if args.spec == "converged" else ModelSpec(**kinds)
     tol = FitOptions().band_tolerance_db
     total_fwd = total_band = total_32 = 0.0
     for d in ("vertical", "lateral"):

@@ -21,7 +21,9 @@ or on a nearby response point; there all waves are used.
 from __future__ import annotations
 
 import os
+from collections import OrderedDict
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -69,7 +71,7 @@ def _gap(support_x: np.ndarray, xi: np.ndarray) -> float:
 def solve_coupled(waves: FreeRailWaves, *, support_x, connection_vectors, connection_offsets,
                   impedances: np.ndarray, support_type, excitation_x, excitation_vectors,
                   response_x, response_vectors, threads: int | None = None,
-                  patch_length: float = 0.0) -> np.ndarray:
+                  patch_length: float = 0.0, reuse_geometry: bool = True) -> np.ndarray:
     """Receptances of the coupled track (Eqs. 4-10) for unit forces; returns (P nf, R, E).
 
     support_x (N,): strictly increasing support positions (m).
@@ -86,6 +88,9 @@ def solve_coupled(waves: FreeRailWaves, *, support_x, connection_vectors, connec
     patch_length (m): > 0 spreads each external force uniformly over that length along x and
     averages each response over the same length (a contact patch: hammer tip, accelerometer base;
     the vectors give its extent across the section); 0: point loads and point responses.
+    reuse_geometry: keep the parts that do not depend on the impedances (free-rail responses,
+    support excitation, near-support kernels, propagators) and reuse them when the same waves,
+    geometry, vectors and patch come again (the trials of a fit); the result is the same.
     """
     support_x = np.asarray(support_x, float)
     xi = np.asarray(connection_offsets, float)
@@ -111,7 +116,6 @@ def solve_coupled(waves: FreeRailWaves, *, support_x, connection_vectors, connec
         raise ValueError("support_x: must be strictly increasing")
     if impedances.ndim != 4 or impedances.shape[1:] != (nf, m, m):
         raise ValueError(f"impedances: expected shape (types, {nf}, {m}, {m}), got {impedances.shape}")
-    repeat = support_type.shape[0]
     if exc_v.shape[1] != len(exc_x) or resp_v.shape[1] != len(resp_x):
         raise ValueError("excitation/response vectors: one column per position expected")
     for vec, what in ((conn, "connection_vectors"), (resp_v, "response_vectors"),
@@ -120,40 +124,80 @@ def solve_coupled(waves: FreeRailWaves, *, support_x, connection_vectors, connec
     if _gap(support_x, xi) <= 0:
         raise ValueError("supports overlap: spacing must exceed the axial extent of a pad")
 
-    # modal factors: alpha(x) = sum_n a_n b_n exp(-i kappa_n |x|)  (Eq. 15)
-    a_conn, b_conn = waves.residues(conn, conn)      # (nf, nw, m)
+    threads = THREADS if threads is None else max(1, int(threads))
+    n_var, rows = len(support_type), impedances.shape[1]
+    if rows == 0:
+        return np.zeros((0, len(resp_x), len(exc_x)), complex)
+    if rows * n_var * max(len(support_x), 1) * waves.n_waves < MIN_PARALLEL_WORK:
+        threads = 1
+    # a block: the same frequencies of every variant (contiguous, so the waves are sliced as views)
+    per = [r for r in np.array_split(np.arange(rows), min(threads, rows)) if r.size]
+    spans = [slice(int(r[0]), int(r[-1]) + 1) for r in per]
+    geometry_inputs = dict(support_x=support_x, xi=xi, exc_x=exc_x, resp_x=resp_x, patch=patch)
+    key = _geometry_key(waves, conn, exc_v, resp_v, spans, **geometry_inputs) if reuse_geometry else None
+    geos = _GEOMETRIES.get(key, (None, None))[1] if key is not None else None
+    if geos is not None and _GEOMETRIES[key][0] is not waves:
+        geos = None
+    geos = list(geos) if geos is not None else [None] * len(spans)
+
+    def run(i):
+        if geos[i] is None:
+            geos[i] = _geometry(*_factors(waves, spans[i], conn, exc_v, resp_v), **geometry_inputs)
+        geo = geos[i] if n_var == 1 else geos[i].rows(np.tile(np.arange(per[i].size), n_var))
+        return _solve_block(geo, imp=impedances[:, per[i]], support_type=support_type)
+
+    if len(per) == 1:
+        out = run(0)
+    else:
+        out = np.empty((rows * n_var, len(resp_x), len(exc_x)), complex)
+        for i, part in zip(range(len(per)), _pool(len(per)).map(run, range(len(per)))):
+            out[np.concatenate([p * rows + per[i] for p in range(n_var)])] = part
+    if key is not None:
+        _remember(key, waves, geos)
+    return out
+
+
+def _factors(waves: FreeRailWaves, rows: slice, conn, exc_v, resp_v):
+    """Wave factors on frequency rows ``rows``: kappa (nf, nw), a_conn / b_conn (nf, nw, m), a_resp
+    (nf, nw, R), b_exc (nf, nw, E) of alpha(x) = sum_n a_n b_n exp(-i kappa_n |x|) (Eq. 15)."""
+    w = FreeRailWaves(waves.frequencies_hz[rows], waves.wavenumbers[rows], waves.modes[rows],
+                      waves.modal_norms[rows], waves.parity)
+    a_conn, b_conn = w.residues(conn, conn)
     # responses/excitations usually share one vector: project each distinct vector once
     uniq_r, inv_r = np.unique(resp_v, axis=1, return_inverse=True)
     uniq_e, inv_e = np.unique(exc_v, axis=1, return_inverse=True)
-    a_resp = waves.residues(uniq_r, uniq_r)[0][:, :, inv_r.ravel()]   # (nf, nw, R)
-    b_exc = waves.projections(uniq_e)[:, :, inv_e.ravel()]            # (nf, nw, E)
-    kappa = waves.wavenumbers
-    if repeat > 1:
-        kappa, a_conn, b_conn, a_resp, b_exc = (np.concatenate([v] * repeat, axis=0)
-                                                for v in (kappa, a_conn, b_conn, a_resp, b_exc))
-    nf = kappa.shape[0]
+    a_resp = w.residues(uniq_r, uniq_r)[0][:, :, inv_r.ravel()]
+    b_exc = w.projections(uniq_e)[:, :, inv_e.ravel()]
+    return w.wavenumbers, a_conn, b_conn, a_resp, b_exc
 
-    threads = THREADS if threads is None else max(1, int(threads))
-    if nf * max(len(support_x), 1) * kappa.shape[1] < MIN_PARALLEL_WORK:
-        threads = 1
 
-    n_var, rows = len(support_type), impedances.shape[1]
-    # a block: the same frequencies of every variant
-    per = np.array_split(np.arange(rows), min(threads, rows))
-    blocks = [(np.concatenate([p * rows + r for p in range(n_var)]), r) for r in per]
+#: Support-independent parts of recent coupled solves (:class:`_Geometry`), key -> (waves, blocks).
+_GEOMETRIES: "OrderedDict[tuple, tuple[FreeRailWaves, list]]" = OrderedDict()
+#: At most this many geometries / bytes are kept (one per frequency grid and response layout: a
+#: fit holds one or two per direction; the adaptive band grid passes add one each).
+GEOMETRY_CACHE_ENTRIES = 16
+GEOMETRY_CACHE_BYTES = 0.5e9
 
-    def run(block):
-        idx, r = block
-        return _solve_block(kappa[idx], a_conn[idx], b_conn[idx], a_resp[idx], b_exc[idx],
-                            imp=impedances[:, r], support_x=support_x, xi=xi,
-                            support_type=support_type, exc_x=exc_x, resp_x=resp_x, patch=patch)
 
-    if len(blocks) == 1:
-        return run(blocks[0])
-    out = np.empty((nf, len(resp_x), len(exc_x)), complex)
-    for (idx, _), part in zip(blocks, _pool(len(blocks)).map(run, blocks)):
-        out[idx] = part
-    return out
+def _geometry_key(waves: FreeRailWaves, conn, exc_v, resp_v, spans, **inputs) -> tuple:
+    """Everything a :class:`_Geometry` depends on, by value, except the waves (by identity: they
+    come from the rail-wave cache, and the entry keeps the object alive so its id is not reused)."""
+    arrays = (conn, exc_v, resp_v, inputs["support_x"], inputs["xi"], inputs["exc_x"], inputs["resp_x"])
+    return (id(waves), waves.frequencies_hz.tobytes(), waves.wavenumbers.shape, float(inputs["patch"]),
+            tuple((a.shape, a.dtype.str, a.tobytes()) for a in arrays), tuple((sl.start, sl.stop) for sl in spans))
+
+
+def _remember(key: tuple, waves: FreeRailWaves, geos: list) -> None:
+    _GEOMETRIES.pop(key, None)
+    _GEOMETRIES[key] = (waves, geos)
+    while len(_GEOMETRIES) > 1 and (len(_GEOMETRIES) > GEOMETRY_CACHE_ENTRIES or sum(
+            g.nbytes for _, blocks in _GEOMETRIES.values() for g in blocks) > GEOMETRY_CACHE_BYTES):
+        _GEOMETRIES.popitem(last=False)
+
+
+def clear_geometry_cache() -> None:
+    """Forget every cached support-independent part of the coupled solve."""
+    _GEOMETRIES.clear()
 
 
 def _kernel(kappa, dist, patch: float = 0.0):
@@ -207,46 +251,115 @@ def _both_patch_kernel(kappa, dist, patch: float):
     return out
 
 
-def _solve_block(kappa, a_conn, b_conn, a_resp, b_exc, *, imp, support_x, xi, support_type,
-                 exc_x, resp_x, patch=0.0):
+@dataclass(frozen=True, eq=False)
+class _Geometry:
+    """The parts of the coupled solve that do not depend on the support impedances, per frequency
+    row (axis 0 of every array): between the trials of a fit only the impedances change, so these
+    are computed once per (waves, geometry) and reused (:func:`_cached_geometry`)."""
+
+    q: int                       # waves reaching the next support (the sweep's wave count)
+    u0: np.ndarray               # (nf, R, E) free-rail response at the responses
+    g: np.ndarray | None         # (nf, N, m, E) free-rail response at the spring DOFs
+    local: np.ndarray | None     # (nf, m, m) receptance between the springs of one support
+    a_right: np.ndarray | None   # (nf, m, q) wave factors referenced at the support position
+    a_left: np.ndarray | None
+    b_right: np.ndarray | None   # (nf, q, m)
+    b_left: np.ndarray | None
+    steps: np.ndarray | None     # (nf, N - 1, q) propagators exp(-i kappa dx) over the gaps
+    pair_r: np.ndarray           # (P,) response of each near (response, support) pair, sorted
+    pair_k: np.ndarray           # (P,) support of each pair
+    seen: np.ndarray | None      # (nf, P, m) response to unit spring forces of the pair's support
+    far_right: np.ndarray | None  # (nf, R, q) response to the waves leaving support lo[r] to the right
+    far_left: np.ndarray | None   # (nf, R, q) ... leaving support hi[r] to the left
+    lo: np.ndarray               # (R,) nearest far support on the left (clipped; far_right 0 if none)
+    hi: np.ndarray               # (R,) ... on the right
+
+    _ROWS = ("u0", "g", "local", "a_right", "a_left", "b_right", "b_left", "steps", "seen",
+             "far_right", "far_left")
+
+    def rows(self, idx) -> "_Geometry":
+        """The same geometry on frequency rows ``idx`` (a thread's block, or tiled variants)."""
+        return replace(self, **{k: None if getattr(self, k) is None else getattr(self, k)[idx]
+                                for k in self._ROWS})
+
+    @property
+    def nbytes(self) -> int:
+        return sum(getattr(self, k).nbytes for k in self._ROWS if getattr(self, k) is not None)
+
+
+def _geometry(kappa, a_conn, b_conn, a_resp, b_exc, *, support_x, xi, exc_x, resp_x,
+              patch=0.0) -> _Geometry:
+    """Everything of :func:`_solve_block` that the impedances do not enter (see :class:`_Geometry`)."""
     nf, nw = kappa.shape
-    n_sup = len(support_x)
-    # free-rail response to the external forces at the responses and at every spring DOF
-    u = np.einsum("fnr,fne,fnre->fre", a_resp, b_exc,
-                  _both_patch_kernel(kappa, resp_x[:, None] - exc_x[None, :], patch))
+    n_sup, n_resp = len(support_x), len(resp_x)
+    u0 = np.einsum("fnr,fne,fnre->fre", a_resp, b_exc,
+                   _both_patch_kernel(kappa, resp_x[:, None] - exc_x[None, :], patch))
+    no_pairs = np.zeros(0, int)
     if n_sup == 0:
-        return u
+        return _Geometry(1, u0, *([None] * 7), no_pairs, no_pairs, None, None, None, no_pairs, no_pairs)
+    gap = _gap(support_x, xi)
+    q = _far_reaching(kappa, gap)
     g = _support_excitation(kappa, a_conn, b_exc, support_x, xi, exc_x, patch)     # (nf, N, m, E)
     local = np.einsum("fni,fnj,fnij->fij", a_conn, b_conn, _kernel(kappa, xi[:, None] - xi[None, :]))
-    forces, q, out_right, out_left = _sweep(kappa, a_conn, b_conn, xi, support_x, imp,
-                                            support_type, g, local)
-    # Eq. 10: minus the rail response to the support forces. Supports near a response point act
-    # through all waves; the others through the q far-reaching waves only, summarised by the wave
-    # amplitudes leaving the nearest far support on each side.
-    near_range = _gap(support_x, xi) + (xi.max() - xi.min())
-    offsets, which = np.unique(xi, return_inverse=True)
-    which = which.ravel()
     kq = kappa[:, :q]
-    # a patched response beyond a support's springs: its average of exp(-i kappa x) (sinc factor)
-    a_far = a_resp[:, :q] * (np.exp(0.5j * kq * patch) * _phi1(1j * kq * patch))[..., None] \
-        if patch > 0 else a_resp[:, :q]
+    ph_minus = np.exp(-1j * kq[:, :, None] * xi[None, None, :])   # (nf, q, m)
+    ph_plus = np.exp(1j * kq[:, :, None] * xi[None, None, :])
+    a_q, b_q = a_conn[:, :q, :], b_conn[:, :q, :]
+    steps = np.exp(-1j * kq[:, None, :] * np.diff(support_x)[None, :, None])      # (nf, N-1, q)
+
+    # Eq. 10 terms: supports near a response point act through all waves; the others through the
+    # q far-reaching waves only, summarised by the wave amplitudes leaving the nearest far support
+    # on each side.
+    near_range = gap + (xi.max() - xi.min())
+    pair_r, pair_k, lo, hi = [], [], np.empty(n_resp, int), np.empty(n_resp, int)
     for r, xr in enumerate(resp_x):
         near = np.flatnonzero(np.abs(support_x - xr) < near_range)
         if near.size:
-            lo, hi = near[0] - 1, near[-1] + 1
-            e = _kernel(kappa, xr - support_x[near][:, None] - offsets[None, :], patch)[..., which]
-            # contracted pairwise: a single 4-operand einsum would loop over every index at once
-            seen = np.einsum("fnj,fnkj->fkj", a_resp[:, :, r, None] * b_conn, e)
-            u[:, r] -= np.einsum("fkj,fkje->fe", seen, forces[:, near])
+            lo[r], hi[r] = near[0] - 1, near[-1] + 1
+            pair_r += [r] * near.size
+            pair_k += near.tolist()
         else:
-            lo = int(np.searchsorted(support_x, xr)) - 1
-            hi = lo + 1
-        if lo >= 0:
-            u[:, r] -= np.einsum("fn,fne->fe", a_far[:, :, r] * np.exp(-1j * kq * (xr - support_x[lo])),
-                                 out_right[:, lo])
-        if hi < n_sup:
-            u[:, r] -= np.einsum("fn,fne->fe", a_far[:, :, r] * np.exp(-1j * kq * (support_x[hi] - xr)),
-                                 out_left[:, hi])
+            lo[r] = int(np.searchsorted(support_x, xr)) - 1
+            hi[r] = lo[r] + 1
+    pair_r, pair_k = np.array(pair_r, int), np.array(pair_k, int)
+    offsets, which = np.unique(xi, return_inverse=True)
+    which = which.ravel()
+    seen = np.empty((nf, pair_r.size, len(xi)), complex)
+    if pair_r.size:
+        dist = resp_x[pair_r][:, None] - support_x[pair_k][:, None] - offsets[None, :]   # (P, L)
+        e = _kernel(kappa, dist, patch)                                                 # (nf, nw, P, L)
+        a_pairs = a_resp[:, :, pair_r]
+        for ell in range(offsets.size):
+            cols = np.flatnonzero(which == ell)
+            # (nf, P, nw) @ (nf, nw, m_l): the sum over all waves as one stacked GEMM
+            seen[:, :, cols] = np.swapaxes(a_pairs * e[..., ell], 1, 2) @ b_conn[:, :, cols]
+    # a patched response beyond a support's springs: its average of exp(-i kappa x) (sinc factor)
+    a_far = a_resp[:, :q] * (np.exp(0.5j * kq * patch) * _phi1(1j * kq * patch))[..., None] \
+        if patch > 0 else a_resp[:, :q]
+    a_far = np.swapaxes(a_far, 1, 2)                                                   # (nf, R, q)
+    lo_c, hi_c = np.clip(lo, 0, n_sup - 1), np.clip(hi, 0, n_sup - 1)
+    far_right = a_far * np.exp(-1j * kq[:, None, :] * (resp_x - support_x[lo_c])[None, :, None]) \
+        * (lo >= 0)[None, :, None]
+    far_left = a_far * np.exp(-1j * kq[:, None, :] * (support_x[hi_c] - resp_x)[None, :, None]) \
+        * (hi < n_sup)[None, :, None]
+    return _Geometry(q, u0, g, local, np.swapaxes(a_q * ph_minus, 1, 2), np.swapaxes(a_q * ph_plus, 1, 2),
+                     b_q * ph_plus, b_q * ph_minus, steps, pair_r, pair_k, seen, far_right, far_left,
+                     lo_c, hi_c)
+
+
+def _solve_block(geo: _Geometry, *, imp, support_type) -> np.ndarray:
+    """Receptances (nf, R, E) of one block of frequency rows from its geometry and impedances."""
+    if geo.g is None:
+        return geo.u0.copy()
+    forces, out_right, out_left = _sweep(geo, imp, support_type)
+    # Eq. 10: minus the rail response to the support forces
+    u = geo.u0.copy()
+    if geo.pair_r.size:
+        contrib = np.einsum("fpj,fpje->fpe", geo.seen, forces[:, geo.pair_k])
+        starts = np.flatnonzero(np.r_[True, np.diff(geo.pair_r) > 0])
+        u[:, geo.pair_r[starts]] -= np.add.reduceat(contrib, starts, axis=1)
+    u -= np.einsum("frn,frne->fre", geo.far_right, out_right[:, geo.lo])
+    u -= np.einsum("frn,frne->fre", geo.far_left, out_left[:, geo.hi])
     return u
 
 
@@ -293,7 +406,7 @@ def _solve_small(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.linalg.solve(a, b)
 
 
-def _sweep(kappa, a_conn, b_conn, xi, support_x, impedances, support_type, g, local_green):
+def _sweep(geo: _Geometry, impedances, support_type):
     """Forces on the supports (nf, N, m, E) by a forward Riccati sweep and backward substitution.
 
     At support k, waves arrive from the left (R_k) and the right (L_k), q each, referenced at x_k;
@@ -302,17 +415,10 @@ def _sweep(kappa, a_conn, b_conn, xi, support_x, impedances, support_type, g, lo
     L_{N-1} = 0: F_k = Phi_k L_k + phi_k, L_{k-1} = P_{k-1} (L_k + B_L F_k).
     Also returns the amplitudes leaving each support to the right and to the left.
     """
-    nf, nw = kappa.shape
-    n_sup, m, n_exc = g.shape[1], g.shape[2], g.shape[3]
-    q = _far_reaching(kappa, _gap(support_x, xi))
-    kq = kappa[:, :q]
-    ph_minus = np.exp(-1j * kq[:, :, None] * xi[None, None, :])   # (nf, q, m)
-    ph_plus = np.exp(1j * kq[:, :, None] * xi[None, None, :])
-    a_q, b_q = a_conn[:, :q, :], b_conn[:, :q, :]
-    a_right = np.swapaxes(a_q * ph_minus, 1, 2)                    # (nf, m, q)
-    a_left = np.swapaxes(a_q * ph_plus, 1, 2)
-    b_right = b_q * ph_plus                                        # (nf, q, m)
-    b_left = b_q * ph_minus
+    g, q, steps = geo.g, geo.q, geo.steps
+    nf, n_sup, m, n_exc = g.shape
+    a_right, a_left, b_right, b_left = geo.a_right, geo.a_left, geo.b_right, geo.b_left
+    local_green = geo.local
 
     eye = np.eye(m)
     # support_type (P, N): variant p's rows are the block p * rows + (0 ... rows - 1)
@@ -329,7 +435,6 @@ def _sweep(kappa, a_conn, b_conn, xi, support_x, impedances, support_type, g, lo
 
     t_sup = t_types[support_type.T].reshape(n_sup, nf, m, m)
     tg = np.einsum("kfij,fkje->kfie", t_sup, g)                                    # (N, nf, m, E)
-    steps = np.exp(-1j * kq[:, None, :] * np.diff(support_x)[None, :, None])      # (nf, N-1, q)
 
     phis = np.empty((n_sup, nf, m, q), complex)
     phi0 = np.empty((n_sup, nf, m, n_exc), complex)
@@ -364,4 +469,4 @@ def _sweep(kappa, a_conn, b_conn, xi, support_x, impedances, support_type, g, lo
         out_right[:, k] = right + b_right @ forces[:, k]
         if k < n_sup - 1:
             right = steps[:, k, :, None] * out_right[:, k]
-    return forces, q, out_right, out_left
+    return forces, out_right, out_left
