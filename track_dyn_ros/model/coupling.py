@@ -158,17 +158,22 @@ def solve_coupled(waves: FreeRailWaves, *, support_x, connection_vectors, connec
 
 
 def _factors(waves: FreeRailWaves, rows: slice, conn, exc_v, resp_v):
-    """Wave factors on frequency rows ``rows``: kappa (nf, nw), a_conn / b_conn (nf, nw, m), a_resp
-    (nf, nw, R), b_exc (nf, nw, E) of alpha(x) = sum_n a_n b_n exp(-i kappa_n |x|) (Eq. 15)."""
-    w = FreeRailWaves(waves.frequencies_hz[rows], waves.wavenumbers[rows], waves.modes[rows],
-                      waves.modal_norms[rows], waves.parity)
-    a_conn, b_conn = w.residues(conn, conn)
-    # responses/excitations usually share one vector: project each distinct vector once
+    """Wave factors on frequency rows ``rows`` of alpha(x) = sum_n a_n b_n exp(-i kappa_n |x|)
+    (Eq. 15): kappa (nf, nw), a_conn / b_conn (nf, nw, m), a_resp (nf, nw, R'), b_exc (nf, nw, E)
+    and resp_index (R,): response r's column of a_resp (responses usually share one vector)."""
     uniq_r, inv_r = np.unique(resp_v, axis=1, return_inverse=True)
     uniq_e, inv_e = np.unique(exc_v, axis=1, return_inverse=True)
-    a_resp = w.residues(uniq_r, uniq_r)[0][:, :, inv_r.ravel()]
-    b_exc = w.projections(uniq_e)[:, :, inv_e.ravel()]
-    return w.wavenumbers, a_conn, b_conn, a_resp, b_exc
+    modes, norms = waves.modes[rows], waves.modal_norms[rows, :, None]
+    nf, nw, n = modes.shape
+    # every vector in one GEMM over the (frequency, wave) rows: the mode shapes are read once
+    vectors = np.concatenate([conn, uniq_r, uniq_e], axis=1)
+    proj = (modes.reshape(nf * nw, n) @ vectors).reshape(nf, nw, vectors.shape[1])
+    m, nr = conn.shape[1], uniq_r.shape[1]
+    b_conn = proj[:, :, :m]
+    a_conn = -1j * b_conn / norms
+    a_resp = -1j * proj[:, :, m:m + nr] / norms
+    b_exc = proj[:, :, m + nr:][:, :, inv_e.ravel()]
+    return waves.wavenumbers[rows], a_conn, b_conn, a_resp, b_exc, inv_r.ravel()
 
 
 #: Support-independent parts of recent coupled solves (:class:`_Geometry`), key -> (waves, blocks).
@@ -183,7 +188,7 @@ def _geometry_key(waves: FreeRailWaves, conn, exc_v, resp_v, spans, **inputs) ->
     """Everything a :class:`_Geometry` depends on, by value, except the waves (by identity: they
     come from the rail-wave cache, and the entry keeps the object alive so its id is not reused)."""
     arrays = (conn, exc_v, resp_v, inputs["support_x"], inputs["xi"], inputs["exc_x"], inputs["resp_x"])
-    return (id(waves), waves.frequencies_hz.tobytes(), waves.wavenumbers.shape, float(inputs["patch"]),
+    return (id(waves), waves.frequencies_hz.tobytes(), waves.wavenumbers.shape, float(inputs["patch"]), NEGLIGIBLE_DECAY,
             tuple((a.shape, a.dtype.str, a.tobytes()) for a in arrays), tuple((sl.start, sl.stop) for sl in spans))
 
 
@@ -287,13 +292,12 @@ class _Geometry:
         return sum(getattr(self, k).nbytes for k in self._ROWS if getattr(self, k) is not None)
 
 
-def _geometry(kappa, a_conn, b_conn, a_resp, b_exc, *, support_x, xi, exc_x, resp_x,
+def _geometry(kappa, a_conn, b_conn, a_resp, b_exc, resp_index, *, support_x, xi, exc_x, resp_x,
               patch=0.0) -> _Geometry:
     """Everything of :func:`_solve_block` that the impedances do not enter (see :class:`_Geometry`)."""
     nf, nw = kappa.shape
     n_sup, n_resp = len(support_x), len(resp_x)
-    u0 = np.einsum("fnr,fne,fnre->fre", a_resp, b_exc,
-                   _both_patch_kernel(kappa, resp_x[:, None] - exc_x[None, :], patch))
+    u0 = _free_response(kappa, a_resp, b_exc, resp_index, resp_x, exc_x, patch)
     no_pairs = np.zeros(0, int)
     if n_sup == 0:
         return _Geometry(1, u0, *([None] * 7), no_pairs, no_pairs, None, None, None, no_pairs, no_pairs)
@@ -327,15 +331,20 @@ def _geometry(kappa, a_conn, b_conn, a_resp, b_exc, *, support_x, xi, exc_x, res
     seen = np.empty((nf, pair_r.size, len(xi)), complex)
     if pair_r.size:
         dist = resp_x[pair_r][:, None] - support_x[pair_k][:, None] - offsets[None, :]   # (P, L)
-        e = _kernel(kappa, dist, patch)                                                 # (nf, nw, P, L)
-        a_pairs = a_resp[:, :, pair_r]
+        values, inverse = _distinct_distances(dist)
+        e = _kernel(kappa, values, patch)                                               # (nf, nw, U)
         for ell in range(offsets.size):
             cols = np.flatnonzero(which == ell)
-            # (nf, P, nw) @ (nf, nw, m_l): the sum over all waves as one stacked GEMM
-            seen[:, :, cols] = np.swapaxes(a_pairs * e[..., ell], 1, 2) @ b_conn[:, :, cols]
+            # pairs repeat (response vector, distance) on an equally spaced track: each once
+            combos, back = np.unique(np.column_stack([resp_index[pair_r], inverse[:, ell]]), axis=0,
+                                     return_inverse=True)
+            # (nf, C, nw) @ (nf, nw, m_l): the sum over all waves as one stacked GEMM
+            part = np.swapaxes(a_resp[:, :, combos[:, 0]] * e[:, :, combos[:, 1]], 1, 2) @ b_conn[:, :, cols]
+            seen[:, :, cols] = part[:, back.ravel()]
     # a patched response beyond a support's springs: its average of exp(-i kappa x) (sinc factor)
-    a_far = a_resp[:, :q] * (np.exp(0.5j * kq * patch) * _phi1(1j * kq * patch))[..., None] \
-        if patch > 0 else a_resp[:, :q]
+    a_far = a_resp[:, :q][:, :, resp_index]
+    if patch > 0:
+        a_far = a_far * (np.exp(0.5j * kq * patch) * _phi1(1j * kq * patch))[..., None]
     a_far = np.swapaxes(a_far, 1, 2)                                                   # (nf, R, q)
     lo_c, hi_c = np.clip(lo, 0, n_sup - 1), np.clip(hi, 0, n_sup - 1)
     far_right = a_far * np.exp(-1j * kq[:, None, :] * (resp_x - support_x[lo_c])[None, :, None]) \
@@ -345,6 +354,31 @@ def _geometry(kappa, a_conn, b_conn, a_resp, b_exc, *, support_x, xi, exc_x, res
     return _Geometry(q, u0, g, local, np.swapaxes(a_q * ph_minus, 1, 2), np.swapaxes(a_q * ph_plus, 1, 2),
                      b_q * ph_plus, b_q * ph_minus, steps, pair_r, pair_k, seen, far_right, far_left,
                      lo_c, hi_c)
+
+
+#: Terms of the residue sum smaller than exp(-ROUNDING_LOG) (~6e-19) times the largest one at the
+#: same distance are left out of the free-rail response: they cannot change its rounded value.
+ROUNDING_LOG = 42.0
+
+
+def _free_response(kappa, a_resp, b_exc, resp_index, resp_x, exc_x, patch) -> np.ndarray:
+    """Free-rail response (nf, R, E) at the responses to the external forces. Per distinct
+    distance, only the waves (least decaying first) whose term can reach exp(-ROUNDING_LOG) of the
+    largest term at that distance on some frequency: far from the force the strongly evanescent
+    waves of an all-waves model underflow, and their kernels were most of this cost."""
+    nf = kappa.shape[0]
+    values, inverse = _distinct_distances(resp_x[:, None] - exc_x[None, :])
+    # bound of |a_n b_n| over the vectors, and how far each wave decays beyond the patch
+    log_ab = np.log(np.maximum(np.abs(a_resp).max(axis=2) * np.abs(b_exc).max(axis=2), 1e-300))
+    log_term = log_ab[:, :, None] - np.abs(kappa.imag)[:, :, None] * np.maximum(values - patch, 0.0)
+    needed = (log_term >= log_term.max(axis=1, keepdims=True) - ROUNDING_LOG).any(axis=0)   # (nw, U)
+    n_waves = kappa.shape[1] - np.argmax(needed[::-1], axis=0)                              # (U,)
+    u0 = np.empty((nf, len(resp_x), len(exc_x)), complex)
+    for u, n in enumerate(n_waves):
+        kern = _both_patch_kernel(kappa[:, :n], values[u:u + 1], patch)[..., 0]           # (nf, n)
+        for r, e in zip(*np.nonzero(inverse == u)):
+            u0[:, r, e] = np.einsum("fn,fn->f", a_resp[:, :n, resp_index[r]] * b_exc[:, :n, e], kern)
+    return u0
 
 
 def _solve_block(geo: _Geometry, *, imp, support_type) -> np.ndarray:
@@ -363,6 +397,24 @@ def _solve_block(geo: _Geometry, *, imp, support_type) -> np.ndarray:
     return u
 
 
+#: Distances closer than this (m) share one kernel evaluation: a change of the kernel by at most
+#: |kappa| * DISTANCE_TOLERANCE (~4e-11 for the 1100 rad/m of mesh 1's fastest-decaying wave).
+DISTANCE_TOLERANCE = 4e-14
+
+
+def _distinct_distances(dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct values of |dist| (within DISTANCE_TOLERANCE) and the index of each entry in them:
+    on an equally spaced track most support-to-point distances repeat, and the kernels of all
+    waves at each distance are the expensive part of the geometry."""
+    d = np.abs(np.asarray(dist, float)).ravel()
+    order = np.argsort(d, kind="stable")
+    new = np.r_[True, np.diff(d[order]) > DISTANCE_TOLERANCE]
+    group = np.cumsum(new) - 1
+    inverse = np.empty(d.size, int)
+    inverse[order] = group
+    return d[order][new], inverse.reshape(np.shape(dist))
+
+
 def _support_excitation(kappa, a_conn, b_exc, support_x, xi, exc_x, patch=0.0):
     """Free-rail response at every spring DOF to each external force, (nf, N, m, E).
 
@@ -372,14 +424,29 @@ def _support_excitation(kappa, a_conn, b_exc, support_x, xi, exc_x, patch=0.0):
     q = _far_reaching(kappa, gap)
     # the kernel depends on the spring DOF only through its offset: evaluate per distinct offset
     offsets, which = np.unique(xi, return_inverse=True)
+    which = which.ravel()
     dist = support_x[:, None, None] + offsets[None, :, None] - exc_x[None, None, :]  # (N, L, E)
-    kern = _kernel(kappa[:, :q], dist, patch)[:, :, :, which.ravel()]                  # (nf,q,N,m,E)
-    g = np.einsum("fni,fne,fnkie->fkie", a_conn[:, :q], b_exc[:, :q], kern)
+    g = _excitation_part(slice(0, q), kappa, a_conn, b_exc, dist, which, patch)
     near = np.flatnonzero(np.min(np.abs(dist), axis=(1, 2)) < gap + np.ptp(xi) + patch)
     if q < kappa.shape[1] and near.size:
-        kern = _kernel(kappa[:, q:], dist[near], patch)[:, :, :, which.ravel()]
-        g[:, near] += np.einsum("fni,fne,fnkie->fkie", a_conn[:, q:], b_exc[:, q:], kern)
+        g[:, near] += _excitation_part(slice(q, None), kappa, a_conn, b_exc, dist[near], which, patch)
     return g
+
+
+def _excitation_part(waves: slice, kappa, a_conn, b_exc, dist, which, patch) -> np.ndarray:
+    """sum over the waves ``waves`` of a_conn b_exc kernel(dist), (nf, len(dist), m, E): per
+    distinct distance one kernel, per offset and force one stacked GEMM over the waves."""
+    values, inverse = _distinct_distances(dist)                        # inverse (n, L, E)
+    kern = _kernel(kappa[:, waves], values, patch)                     # (nf, nw, U)
+    a_w, b_w = a_conn[:, waves], b_exc[:, waves]
+    out = np.empty((kappa.shape[0], dist.shape[0], len(which), dist.shape[2]), complex)
+    for ell in range(dist.shape[1]):
+        cols = np.flatnonzero(which == ell)
+        for e in range(dist.shape[2]):
+            # (nf, n, nw) @ (nf, nw, m_l)
+            out[:, :, cols, e] = np.swapaxes(kern[:, :, inverse[:, ell, e]], 1, 2) @ (
+                a_w[:, :, cols] * b_w[:, :, e, None])
+    return out
 
 
 def _far_reaching(kappa, gap) -> int:
