@@ -347,10 +347,12 @@ def _geometry(kappa, a_conn, b_conn, a_resp, b_exc, resp_index, *, support_x, xi
         a_far = a_far * (np.exp(0.5j * kq * patch) * _phi1(1j * kq * patch))[..., None]
     a_far = np.swapaxes(a_far, 1, 2)                                                   # (nf, R, q)
     lo_c, hi_c = np.clip(lo, 0, n_sup - 1), np.clip(hi, 0, n_sup - 1)
-    far_right = a_far * np.exp(-1j * kq[:, None, :] * (resp_x - support_x[lo_c])[None, :, None]) \
-        * (lo >= 0)[None, :, None]
-    far_left = a_far * np.exp(-1j * kq[:, None, :] * (support_x[hi_c] - resp_x)[None, :, None]) \
-        * (hi < n_sup)[None, :, None]
+    # no support on that side: a zero factor (and a zero distance, so the exponential stays finite)
+    has_lo, has_hi = lo >= 0, hi < n_sup
+    d_lo = np.where(has_lo, resp_x - support_x[lo_c], 0.0)
+    d_hi = np.where(has_hi, support_x[hi_c] - resp_x, 0.0)
+    far_right = a_far * np.exp(-1j * kq[:, None, :] * d_lo[None, :, None]) * has_lo[None, :, None]
+    far_left = a_far * np.exp(-1j * kq[:, None, :] * d_hi[None, :, None]) * has_hi[None, :, None]
     return _Geometry(q, u0, g, local, np.swapaxes(a_q * ph_minus, 1, 2), np.swapaxes(a_q * ph_plus, 1, 2),
                      b_q * ph_plus, b_q * ph_minus, steps, pair_r, pair_k, seen, far_right, far_left,
                      lo_c, hi_c)
@@ -502,25 +504,28 @@ def _sweep(geo: _Geometry, impedances, support_type):
 
     t_sup = t_types[support_type.T].reshape(n_sup, nf, m, m)
     tg = np.einsum("kfij,fkje->kfie", t_sup, g)                                    # (N, nf, m, E)
+    steps = np.ascontiguousarray(np.moveaxis(steps, 1, 0))                        # (N-1, nf, q)
 
-    phis = np.empty((n_sup, nf, m, q), complex)
-    phi0 = np.empty((n_sup, nf, m, n_exc), complex)
-    refl = np.zeros((nf, q, q), complex)
-    src = np.zeros((nf, q, n_exc), complex)
+    # The reflection U (q x q) and the source v (q x E) obey the same recursion: carried as one
+    # matrix X = [U | v] (and Phi_k, phi_k as [Phi | phi]), one product serves both; T A_R is per type.
+    phi = np.empty((n_sup, nf, m, q + n_exc), complex)
+    x_aug = np.zeros((nf, q, q + n_exc), complex)
     for k in range(n_sup):
-        t = t_sup[k]
-        w = refl * steps[:, k - 1, None, :] if k > 0 else refl
-        taw = t @ (a_right @ w)
-        mk = eye + taw @ b_left
-        rhs = np.concatenate([taw + of_support(ta_left_types, k), tg[k] - of_support(ta_right_types, k) @ src],
-                             axis=2)
+        if k > 0:
+            x_aug[:, :, :q] *= steps[k - 1, :, None, :]               # W = U_k diag(step): waves reach x_k
+        tax = of_support(ta_right_types, k) @ x_aug                   # [T A_R W | T A_R v]
+        mk = eye + tax[:, :, :q] @ b_left
+        rhs = tax                                                     # in place: [T A_R W + T A_L | T g - T A_R v]
+        rhs[:, :, :q] += of_support(ta_left_types, k)
+        rhs[:, :, q:] = tg[k] - rhs[:, :, q:]
         sol = _solve_small(mk, rhs)
-        phis[k], phi0[k] = -sol[:, :, :q], sol[:, :, q:]
+        sol[:, :, :q] *= -1
+        phi[k] = sol
         if k < n_sup - 1:
-            c = w @ b_left + b_right
-            step = steps[:, k, :, None]
-            refl = step * (w + c @ phis[k])
-            src = step * (src + c @ phi0[k])
+            c = x_aug[:, :, :q] @ b_left + b_right
+            x_aug += c @ sol
+            x_aug *= steps[k, :, :, None]
+    phis, phi0 = phi[..., :q], phi[..., q:]
     forces = np.empty((nf, n_sup, m, n_exc), complex)
     out_left = np.empty((nf, n_sup, q, n_exc), complex)
     out_right = np.empty((nf, n_sup, q, n_exc), complex)
@@ -530,10 +535,10 @@ def _sweep(geo: _Geometry, impedances, support_type):
         forces[:, k] = fk
         out_left[:, k] = left + b_left @ fk
         if k > 0:
-            left = steps[:, k - 1, :, None] * out_left[:, k]
+            left = steps[k - 1, :, :, None] * out_left[:, k]
     right = np.zeros((nf, q, n_exc), complex)
     for k in range(n_sup):
         out_right[:, k] = right + b_right @ forces[:, k]
         if k < n_sup - 1:
-            right = steps[:, k, :, None] * out_right[:, k]
+            right = steps[k, :, :, None] * out_right[:, k]
     return forces, out_right, out_left
