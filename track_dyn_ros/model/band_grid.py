@@ -57,7 +57,8 @@ def adaptive_band_grid(evaluate, lower_hz: np.ndarray, upper_hz: np.ndarray, *, 
     spectra; it stops when no interval needs it or an interval would be narrower than the band's
     width / ``max_intervals``. Returns (frequencies (nf,), spectra (k, nf)) of the final grid; the
     band integrals on it by :func:`~track_dyn_ros.model.decay.band_energy_average` are within about
-    ``tolerance_db`` of converged ones (measured in bench/bench_band_grid.py).
+    ``tolerance_db`` of converged ones (measured in bench/bench_band_grid.py). ``evaluate`` is
+    called once per frequency (a midpoint kept after being rejected is not evaluated again).
     """
     if not tolerance_db > 0:
         raise ValueError(f"tolerance_db: must be > 0 (got {tolerance_db!r})")
@@ -69,6 +70,7 @@ def adaptive_band_grid(evaluate, lower_hz: np.ndarray, upper_hz: np.ndarray, *, 
         s = s[(s > lower.min()) & (s < upper.max())]
         f = np.unique(np.concatenate([f, s]))
     values = np.atleast_2d(np.asarray(evaluate(f), float))
+    tried: dict[float, np.ndarray] = {}
     rel = 10.0 ** (tolerance_db / 10.0) - 1.0
     while True:
         u = np.log(f)
@@ -80,7 +82,13 @@ def adaptive_band_grid(evaluate, lower_hz: np.ndarray, upper_hz: np.ndarray, *, 
         if not candidates.any():
             break
         mid = np.exp(0.5 * (u[:-1] + u[1:]))[candidates]
-        new = np.atleast_2d(np.asarray(evaluate(mid), float))
+        # a midpoint tested and not needed in an earlier pass is tested again (the band integrals
+        # moved), but its spectra are remembered, not evaluated again
+        fresh = np.array([v not in tried for v in mid.tolist()], bool)
+        if fresh.any():
+            got = np.atleast_2d(np.asarray(evaluate(mid[fresh]), float))
+            tried.update(zip(mid[fresh].tolist(), got.T))
+        new = np.array([tried[v] for v in mid.tolist()]).T
         linear = 0.5 * (values[:, :-1] + values[:, 1:])[:, candidates]
         # band integrals (per unit ln f) on the current grid, for the relative measure
         band_int = np.zeros((values.shape[0], lower.size))

@@ -29,8 +29,13 @@ import numpy as np
 
 from track_dyn_ros.model.waveguide import FreeRailWaves, axial_kernel
 
-#: exp(-35) ~ 6e-16: waves decaying faster than this between supports are dropped from the sweep.
-NEGLIGIBLE_DECAY = 35.0
+#: Waves decaying by more than exp(-NEGLIGIBLE_DECAY) between neighbouring supports are dropped from
+#: the sweep (they act within a support and on nearby responses only). exp(-20) ~ 2e-9: measured
+#: (Tracks A and B, vertical and lateral, all waves of mesh 1) the receptances move by <= 5e-7
+#: relative against exp(-35), the same order as between 30 and 35 (3e-7), i.e. the all-waves solve's own
+#: round-off (its strongly evanescent waves); at 12 the truncation shows (1e-6 vertical). Cost of
+#: the sweep ~ q^2: 13 instead of 25 waves for mesh 1.
+NEGLIGIBLE_DECAY = 20.0
 #: Frequencies are split into this many blocks solved in parallel threads (numpy releases the GIL).
 THREADS = max(1, min(4, os.cpu_count() or 1))
 #: Below this much work (frequencies x supports x waves) one thread is faster than handing blocks
@@ -452,7 +457,7 @@ def _excitation_part(waves: slice, kappa, a_conn, b_exc, dist, which, patch) -> 
 
 
 def _far_reaching(kappa, gap) -> int:
-    """How many of the (least-decaying-first) waves reach across ``gap`` above exp(-35)."""
+    """How many of the (least-decaying-first) waves reach across ``gap`` above exp(-NEGLIGIBLE_DECAY)."""
     reach = np.abs(kappa.imag) * gap < NEGLIGIBLE_DECAY
     return max(1, int(reach.sum(axis=1).max()))
 
