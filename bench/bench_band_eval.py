@@ -93,9 +93,9 @@ def main():
         _, t_ad_cold = cpu(lambda: tm.decay_rate(), args.repeats, before=forget_geometry)
         r_32, t_32 = cpu(lambda: tm.decay_rate(band_intervals=32), args.repeats)
         _, t_32_cold = cpu(lambda: tm.decay_rate(band_intervals=32), args.repeats, before=forget_geometry)
+        ref32 = r_32.decay_level_db()
         levels[d] = {"fit_forward": [p.decay_level_db.tolist() for p in pred], "reference_32": ref.tolist(),
                      "adaptive": r_ad.decay_level_db().tolist(), "steps_32": ref32.tolist()}
-        ref32 = r_32.decay_level_db()
         total_fwd += t_fwd
         total_band += t_ad
         total_32 += t_32

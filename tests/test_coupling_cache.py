@@ -178,3 +178,25 @@ def test_adaptive_band_grid_evaluates_each_frequency_once():
     assert set(f.tolist()) <= set(seen)
     np.testing.assert_allclose(values, peaky(f))
     assert np.sum((f > 600) & (f < 800)) > 4 * np.sum((f > 1500) & (f < 2000))    # refined at the peak
+
+
+def test_cache_does_not_keep_the_waves_alive(fe_model):
+    """Entries hold a weak reference: once the waves are gone (rail-wave cache evicted them), so is
+    the entry, and the mode shapes are freed."""
+    import gc
+    import weakref
+    waves = fe_model.rail.waves(FREQS, fe_model.n_waves)          # not in the rail-wave cache
+    impedances, support_type = fe_model._impedances(FREQS)
+    conn, xi, _, _ = fe_model._connections()
+    vec = fe_model.load_vector("vertical")
+    coupling.solve_coupled(waves, support_x=fe_model.support_positions, connection_vectors=conn,
+                           connection_offsets=xi, impedances=impedances, support_type=support_type,
+                           excitation_x=[fe_model.mid_span_x()], excitation_vectors=vec[:, None],
+                           response_x=[fe_model.mid_span_x()], response_vectors=vec[:, None],
+                           patch_length=fe_model.patch_length)
+    assert len(coupling._GEOMETRIES) == 1
+    alive = weakref.ref(waves)
+    del waves
+    gc.collect()
+    assert alive() is None
+    assert len(coupling._GEOMETRIES) == 0

@@ -21,6 +21,7 @@ or on a nearby response point; there all waves are used.
 from __future__ import annotations
 
 import os
+import weakref
 from collections import OrderedDict
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
@@ -140,10 +141,8 @@ def solve_coupled(waves: FreeRailWaves, *, support_x, connection_vectors, connec
     spans = [slice(int(r[0]), int(r[-1]) + 1) for r in per]
     geometry_inputs = dict(support_x=support_x, xi=xi, exc_x=exc_x, resp_x=resp_x, patch=patch)
     key = _geometry_key(waves, conn, exc_v, resp_v, spans, **geometry_inputs) if reuse_geometry else None
-    geos = _GEOMETRIES.get(key, (None, None))[1] if key is not None else None
-    if geos is not None and _GEOMETRIES[key][0] is not waves:
-        geos = None
-    geos = list(geos) if geos is not None else [None] * len(spans)
+    hit = _GEOMETRIES.get(key) if key is not None else None
+    geos = list(hit[1]) if hit is not None and hit[0]() is waves else [None] * len(spans)
 
     def run(i):
         if geos[i] is None:
@@ -181,8 +180,10 @@ def _factors(waves: FreeRailWaves, rows: slice, conn, exc_v, resp_v):
     return waves.wavenumbers[rows], a_conn, b_conn, a_resp, b_exc, inv_r.ravel()
 
 
-#: Support-independent parts of recent coupled solves (:class:`_Geometry`), key -> (waves, blocks).
-_GEOMETRIES: "OrderedDict[tuple, tuple[FreeRailWaves, list]]" = OrderedDict()
+#: Support-independent parts of recent coupled solves (:class:`_Geometry`), key -> (a weak reference
+#: to the waves, the blocks): the waves are not kept alive by this cache (all waves of mesh 1 on 200
+#: frequencies are 137 MB); an entry whose waves are gone is dropped.
+_GEOMETRIES: "OrderedDict[tuple, tuple[weakref.ref, list]]" = OrderedDict()
 #: At most this many geometries / bytes are kept (one per frequency grid and response layout: a
 #: fit holds one or two per direction; the adaptive band grid passes add one each).
 GEOMETRY_CACHE_ENTRIES = 16
@@ -191,15 +192,16 @@ GEOMETRY_CACHE_BYTES = 0.5e9
 
 def _geometry_key(waves: FreeRailWaves, conn, exc_v, resp_v, spans, **inputs) -> tuple:
     """Everything a :class:`_Geometry` depends on, by value, except the waves (by identity: they
-    come from the rail-wave cache, and the entry keeps the object alive so its id is not reused)."""
+    come from the rail-wave cache; the entry's weak reference tells a reused id from the object)."""
     arrays = (conn, exc_v, resp_v, inputs["support_x"], inputs["xi"], inputs["exc_x"], inputs["resp_x"])
-    return (id(waves), waves.frequencies_hz.tobytes(), waves.wavenumbers.shape, float(inputs["patch"]), NEGLIGIBLE_DECAY,
-            tuple((a.shape, a.dtype.str, a.tobytes()) for a in arrays), tuple((sl.start, sl.stop) for sl in spans))
+    return (id(waves), waves.frequencies_hz.tobytes(), waves.wavenumbers.shape, float(inputs["patch"]),
+            NEGLIGIBLE_DECAY, tuple((a.shape, a.dtype.str, a.tobytes()) for a in arrays),
+            tuple((sl.start, sl.stop) for sl in spans))
 
 
 def _remember(key: tuple, waves: FreeRailWaves, geos: list) -> None:
     _GEOMETRIES.pop(key, None)
-    _GEOMETRIES[key] = (waves, geos)
+    _GEOMETRIES[key] = (weakref.ref(waves, lambda _ref: _GEOMETRIES.pop(key, None)), geos)
     while len(_GEOMETRIES) > 1 and (len(_GEOMETRIES) > GEOMETRY_CACHE_ENTRIES or sum(
             g.nbytes for _, blocks in _GEOMETRIES.values() for g in blocks) > GEOMETRY_CACHE_BYTES):
         _GEOMETRIES.popitem(last=False)
@@ -265,7 +267,7 @@ def _both_patch_kernel(kappa, dist, patch: float):
 class _Geometry:
     """The parts of the coupled solve that do not depend on the support impedances, per frequency
     row (axis 0 of every array): between the trials of a fit only the impedances change, so these
-    are computed once per (waves, geometry) and reused (:func:`_cached_geometry`)."""
+    are computed once per (waves, geometry) and reused (``solve_coupled(reuse_geometry=True)``)."""
 
     q: int                       # waves reaching the next support (the sweep's wave count)
     u0: np.ndarray               # (nf, R, E) free-rail response at the responses
