@@ -383,8 +383,13 @@ def _free_response(kappa, a_resp, b_exc, resp_index, resp_x, exc_x, patch) -> np
     needed = (log_term >= log_term.max(axis=1, keepdims=True) - ROUNDING_LOG).any(axis=0)   # (nw, U)
     n_waves = kappa.shape[1] - np.argmax(needed[::-1], axis=0)                              # (U,)
     u0 = np.empty((nf, len(resp_x), len(exc_x)), complex)
+    # beyond the patch the kernel is exp(-i kappa (|d| - l)) phi1(i kappa l)^2: the factor once
+    factor = _phi1(1j * kappa * patch) ** 2 if patch > 0 else None
     for u, n in enumerate(n_waves):
-        kern = _both_patch_kernel(kappa[:, :n], values[u:u + 1], patch)[..., 0]           # (nf, n)
+        if patch > 0 and values[u] >= patch:
+            kern = np.exp(-1j * kappa[:, :n] * (values[u] - patch)) * factor[:, :n]       # (nf, n)
+        else:
+            kern = _both_patch_kernel(kappa[:, :n], values[u:u + 1], patch)[..., 0]
         for r, e in zip(*np.nonzero(inverse == u)):
             u0[:, r, e] = np.einsum("fn,fn->f", a_resp[:, :n, resp_index[r]] * b_exc[:, :n, e], kern)
     return u0

@@ -176,22 +176,25 @@ def axial_kernel(wavenumbers: np.ndarray, distance: np.ndarray, patch_length: fl
     ell = float(patch_length)
     kl = kappa * ell
     small = np.abs(kl) < 1.0
-    k_small = np.where(small, kappa, 0.0)
     k_large = np.where(small, 1.0, kappa)            # avoids 0/0 in the unused branch
     inside = distance < ell
     with np.errstate(over="ignore", invalid="ignore"):
         # large |kappa| l: exponentials (all of modulus <= 1) and the linear part for x < l
         second = (np.exp(-1j * k_large * (distance + ell)) - 2.0 * np.exp(-1j * k_large * distance)
                   + np.exp(-1j * k_large * np.abs(distance - ell))) / (1j * k_large * ell) ** 2
-        large = second + np.where(inside, 2.0 * (ell - distance) / (1j * k_large * ell**2), 0.0)
-        # small |kappa| l: sinc form beyond the patch, Taylor series of H inside it
+        out = second + np.where(inside, 2.0 * (ell - distance) / (1j * k_large * ell**2), 0.0)
+    which = np.broadcast_to(small, out.shape[:-1] + (1,))[..., 0]
+    if which.any():
+        # small |kappa| l (the few propagating waves, evaluated only there): sinc form beyond the
+        # patch, Taylor series of H inside it
+        k_small = np.broadcast_to(kappa, which.shape + (1,))[which]         # (S, 1)
         half = 0.5 * k_small * ell
         sinc = np.where(half == 0, 1.0, np.sin(half) / np.where(half == 0, 1.0, half))
         beyond = np.exp(-1j * k_small * distance) * sinc**2
         near = (_h_series(1j * k_small, distance + ell) - 2.0 * _h_series(1j * k_small, distance)
                 + _h_series(1j * k_small, np.abs(distance - ell))) / ell**2
-    small_value = np.where(inside, near, beyond)
-    return np.where(small, small_value, large)
+        out[which] = np.where(inside, near, beyond)
+    return out
 
 
 def _h_series(u: np.ndarray, z: np.ndarray, terms: int = 26) -> np.ndarray:
