@@ -30,12 +30,20 @@ from bench_fit import start_arguments  # noqa: E402
 CONVERGED = {"pad_attachment": "distributed", "contact_patch_m": 0.02, "n_waves": None}
 
 
+def _imported_from(env: dict, code: Path) -> str:
+    """Where the child's track_dyn_ros comes from (must be ``code``)."""
+    return subprocess.run([sys.executable, "-c", "import track_dyn_ros; print(track_dyn_ros.__file__)"],
+                          env=env, capture_output=True, text=True, cwd=code / "bench").stdout.strip()
+
+
 def run(code: Path, spec: str, direction: str, cache: Path, out: Path) -> dict:
     argv = ["fit", str(code / "bags" / f"track_a_{direction}"), "--direction", direction, "--out", str(out),
             "--quiet", *start_arguments((direction,))]
     if spec == "converged":
         argv.append("--fit-options=" + json.dumps({"model": CONVERGED}))
-    env = dict(os.environ, TRACK_DYN_CACHE=str(cache))
+    # the code under test first on the path (the venv's editable install points elsewhere)
+    env = dict(os.environ, TRACK_DYN_CACHE=str(cache),
+               PYTHONPATH=os.pathsep.join([str(code), os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep))
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, str(code / "bench" / "bench_fit.py"), "--child", json.dumps(argv)],
@@ -47,7 +55,7 @@ def run(code: Path, spec: str, direction: str, cache: Path, out: Path) -> dict:
         raise SystemExit(f"fit failed:\n{proc.stdout}\n{proc.stderr}")
     info = json.loads(lines[-1][6:])
     estimate = json.loads((out / "fit_estimate.json").read_text())
-    info.update(process_s=wall, cpu_s=(after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime),
+    info.update(code_path=_imported_from(env, code), process_s=wall, cpu_s=(after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime),
                 fit_s=estimate["wall_time_s"], evaluations=estimate["n_model_evaluations"],
                 load=os.getloadavg()[0],
                 estimate={k: v["value"] for k, v in estimate["parameters"].items() if not v["fixed"]})
@@ -69,7 +77,8 @@ def main() -> int:
         est = ", ".join(f"{k} {v:.4g}" for k, v in info["estimate"].items())
         print(f"{args.code.name} {args.spec} {args.direction} {label}: process {info['process_s']:.1f} s, "
               f"fit {info['fit_s']:.1f} s, CPU {info['cpu_s']:.1f} s, peak {info['peak_rss_mb']:.0f} MB, "
-              f"{info['evaluations']} evaluations, load {info['load']:.1f}; {est}", flush=True)
+              f"{info['evaluations']} evaluations, load {info['load']:.1f}; {est}; code {info['code_path']}",
+              flush=True)
     return 0
 
 
