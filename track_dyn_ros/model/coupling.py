@@ -21,6 +21,7 @@ or on a nearby response point; there all waves are used.
 from __future__ import annotations
 
 import os
+import threading
 import weakref
 from collections import OrderedDict
 from concurrent.futures import ThreadPoolExecutor
@@ -141,7 +142,8 @@ def solve_coupled(waves: FreeRailWaves, *, support_x, connection_vectors, connec
     spans = [slice(int(r[0]), int(r[-1]) + 1) for r in per]
     geometry_inputs = dict(support_x=support_x, xi=xi, exc_x=exc_x, resp_x=resp_x, patch=patch)
     key = _geometry_key(waves, conn, exc_v, resp_v, spans, **geometry_inputs) if reuse_geometry else None
-    hit = _GEOMETRIES.get(key) if key is not None else None
+    with _GEOMETRY_LOCK:
+        hit = _GEOMETRIES.get(key) if key is not None else None
     geos = list(hit[1]) if hit is not None and hit[0]() is waves else [None] * len(spans)
 
     def run(i):
@@ -188,6 +190,9 @@ _GEOMETRIES: "OrderedDict[tuple, tuple[weakref.ref, list]]" = OrderedDict()
 #: fit holds one or two per direction; the adaptive band grid passes add one each).
 GEOMETRY_CACHE_ENTRIES = 16
 GEOMETRY_CACHE_BYTES = 0.5e9
+#: Solves may run in several threads (a node's workers); re-entrant: a weak-reference callback may
+#: fire inside a locked section of the same thread.
+_GEOMETRY_LOCK = threading.RLock()
 
 
 def _geometry_key(waves: FreeRailWaves, conn, exc_v, resp_v, spans, **inputs) -> tuple:
@@ -199,17 +204,24 @@ def _geometry_key(waves: FreeRailWaves, conn, exc_v, resp_v, spans, **inputs) ->
             tuple((sl.start, sl.stop) for sl in spans))
 
 
+def _forget(key: tuple) -> None:
+    with _GEOMETRY_LOCK:
+        _GEOMETRIES.pop(key, None)
+
+
 def _remember(key: tuple, waves: FreeRailWaves, geos: list) -> None:
-    _GEOMETRIES.pop(key, None)
-    _GEOMETRIES[key] = (weakref.ref(waves, lambda _ref: _GEOMETRIES.pop(key, None)), geos)
-    while len(_GEOMETRIES) > 1 and (len(_GEOMETRIES) > GEOMETRY_CACHE_ENTRIES or sum(
-            g.nbytes for _, blocks in _GEOMETRIES.values() for g in blocks) > GEOMETRY_CACHE_BYTES):
-        _GEOMETRIES.popitem(last=False)
+    with _GEOMETRY_LOCK:
+        _GEOMETRIES.pop(key, None)
+        _GEOMETRIES[key] = (weakref.ref(waves, lambda _ref: _forget(key)), geos)
+        while len(_GEOMETRIES) > 1 and (len(_GEOMETRIES) > GEOMETRY_CACHE_ENTRIES or sum(
+                g.nbytes for _, blocks in list(_GEOMETRIES.values()) for g in blocks) > GEOMETRY_CACHE_BYTES):
+            _GEOMETRIES.popitem(last=False)
 
 
 def clear_geometry_cache() -> None:
     """Forget every cached support-independent part of the coupled solve."""
-    _GEOMETRIES.clear()
+    with _GEOMETRY_LOCK:
+        _GEOMETRIES.clear()
 
 
 def _kernel(kappa, dist, patch: float = 0.0):
