@@ -150,6 +150,69 @@ def test_an_effect_that_raises_the_misfit_of_one_set_is_not_named(two_effects):
     assert named.effects_named == ("test_real_cause",)
 
 
+def test_a_fault_that_predicts_a_held_out_set_worse_is_not_named():
+    """A fault one set determines must, refitted without each set, predict that set better than the
+    model without it; one that makes a held-out prediction worse is refused. A fault with several
+    magnitudes (not determined by one set) is exempt, and so is model physics."""
+    made = [register_effect(Effect(name="test_fault", description="test fault " * 4, directions=("vertical",),
+                                   band_hz=(40.0, 5000.0), category="fault",
+                                   parameters=(ExtraParameter("test_fault_x", 0.5, 0.0, 1.0),))),
+            register_effect(Effect(name="test_scatter", description="test scatter " * 4, directions=("vertical",),
+                                   band_hz=(40.0, 5000.0), category="fault",
+                                   parameters=(ExtraParameter("test_scatter_a", 0.5, 0.0, 1.0),
+                                               ExtraParameter("test_scatter_b", 0.5, 0.0, 1.0))))]
+
+    class Fitter:
+        def __init__(self, rows):
+            self.rows, self.asked = rows, 0
+
+        def __call__(self, config, start, max_evaluations=None):
+            return _fit(config, (0.15 if config.effects else 1.0) * MODEL_FORM)
+
+        def held_out_chi2(self, without, with_effect):
+            self.asked += 1
+            return self.rows
+
+    try:
+        worse = Fitter([(150.0, 130.0), (85.0, 120.0)])
+        refused = diagnose(worse, directions=["vertical"], catalogue=["test_fault"])
+        assert refused.effects_named == () and worse.asked == 1
+        assert "does not predict every held-out measurement set better" in refused.iterations[-1].reason
+        assert "85 -> 120" in refused.iterations[-1].reason
+        better = diagnose(Fitter([(290.0, 75.0), (820.0, 77.0)]), directions=["vertical"], catalogue=["test_fault"])
+        assert better.effects_named == ("test_fault",)
+        assert diagnose(Fitter(None), directions=["vertical"], catalogue=["test_fault"]).effects_named == ("test_fault",)
+        exempt = diagnose(worse, directions=["vertical"], catalogue=["test_scatter"])
+        assert exempt.effects_named == ("test_scatter",)
+    finally:
+        for e in made:
+            del EFFECTS[e.name]
+
+
+def test_held_out_predictions_of_a_real_fault_improve_on_every_set():
+    # two hammer tests of one track with a voided sleeper at +1 (the project's model, noise added):
+    # the fault fitted to either set predicts the other far better than the model without it
+    from track_dyn_ros.inverse.effect_fit import EffectFitter
+    from track_dyn_ros.model.hammer_test import synthesize_hammer_test
+    from track_dyn_ros.model.parameters import load_preset
+    from track_dyn_ros.model.spec import ModelSpec
+
+    params = load_preset("track_a")
+    spec = ModelSpec.baseline(n_sleepers=31)
+    faulty = spec.with_effect("hanging_sleeper")
+    model = faulty.model(params, "vertical", {"hanging_sleeper_location": 1, "hanging_sleeper_support_fraction": 0.1})
+    f = np.geomspace(50, 3000, 40)
+    sets = [synthesize_hammer_test(model, f, track_id="track_a", acceleration_noise=2e-5, rng=k) for k in (1, 2)]
+    fitter = EffectFitter(sets, params)
+    without = fitter(spec, None)
+    with_fault = fitter(faulty, {"hanging_sleeper_location": 1.0})
+    rows = fitter.held_out_chi2(without, with_fault)
+    assert len(rows) == 2
+    for before, after in rows:
+        assert after < 0.5 * before, rows
+    assert EffectFitter(sets[:1], params).held_out_chi2(without, with_fault) is None
+
+
 def test_set_misfits_split_the_residuals_by_measurement_set():
     from track_dyn_ros.inverse.effect_fit import EffectFitter
     from track_dyn_ros.model.hammer_test import synthesize_hammer_test

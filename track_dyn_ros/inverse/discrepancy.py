@@ -319,6 +319,20 @@ def _per_set_refusal(fitter, current: CandidateFit, trial: CandidateFit) -> str 
     return f"does not lower the misfit of every measurement set ({text} dB)"
 
 
+def _held_out_refusal(fitter, current: CandidateFit, trial: CandidateFit, effect_name: str) -> str | None:
+    """None if the fault predicts every measurement set it was not fitted to better than the model
+    without it (``fitter.held_out_chi2``), else why not. Only for a fault one set determines (a
+    location and at most one magnitude): a pad scatter's per-pad factors are not, and are exempt."""
+    effect = EFFECTS[effect_name]
+    if not effect.is_fault or sum(not p.integer for p in effect.parameters) > 1:
+        return None
+    rows = fitter.held_out_chi2(current, trial)
+    if not rows or all(after < before for before, after in rows):
+        return None
+    text = ", ".join(f"{b:.0f} -> {a:.0f}" for b, a in rows)
+    return f"does not predict every held-out measurement set better (chi2 without -> with: {text})"
+
+
 def diagnose(fitter: Fitter, *, directions: Sequence[str], baseline: ModelSpec = BASELINE,
              catalogue: Sequence[str] | None = None, max_iterations: int = 3,
              threshold: float = 10.0, min_excess_explained: float = 0.2, screening_evaluations: int = 30,
@@ -339,7 +353,9 @@ def diagnose(fitter: Fitter, *, directions: Sequence[str], baseline: ModelSpec =
     named effect must account for a material part of the disagreement) and (4) with two or more
     measurement sets (``fitter.set_misfits``), it lowers the misfit of every set: a fault of the
     track shows in every test of it (mid-span, above a sleeper, another bay), while an absorber of
-    model-form error trades one set's misfit for another's."""
+    model-form error trades one set's misfit for another's; and (5) a fault one set determines,
+    refitted without each set in turn, predicts that held-out set better than the model without
+    it (``fitter.held_out_chi2``): the same fault explains a test it was not fitted to."""
     t0 = time.perf_counter()
     say = progress or (lambda message: None)
     names = list(EFFECTS) if catalogue is None else list(catalogue)
@@ -394,6 +410,9 @@ def diagnose(fitter: Fitter, *, directions: Sequence[str], baseline: ModelSpec =
         refusal = _acceptable(best, current, threshold, min_excess_explained)
         if refusal is None and hasattr(fitter, "set_misfits"):
             refusal = _per_set_refusal(fitter, current, fits[best.effect])
+        if refusal is None and hasattr(fitter, "held_out_chi2"):
+            say(f"checking {best.effect} on held-out measurement sets")
+            refusal = _held_out_refusal(fitter, current, fits[best.effect], best.effect)
         if refusal is None:
             accepted = fits[best.effect]
             reason = (f"lowers the BIC by {-best.delta_bic:.1f} with the model-form floor and removes "

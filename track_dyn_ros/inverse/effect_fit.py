@@ -49,6 +49,7 @@ class EffectFitter:
     noise_floor_db: float = 0.25
     max_evaluations: int = 100
     _forwards: dict = field(default_factory=dict, repr=False)
+    _subsets: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
         self.directions = tuple(sorted({m.direction.value for m in self.measurements}))
@@ -185,6 +186,36 @@ class EffectFitter:
         return CandidateFit(config=spec, values={**space.as_dict(result.x), **locations},
                             residual_db=objective.raw(result.x), noise_db=objective.sigma, labels=self.labels,
                             n_parameters=space.size + len(locations))
+
+    def held_out_chi2(self, without: CandidateFit, with_effect: CandidateFit) -> list[tuple[float, float]] | None:
+        """Per measurement set k whose directions the other sets also hold: each fit refitted to the
+        other sets only (from its joint values, locations held), then set k predicted; the whitened
+        chi^2 of those predictions, (without, with_effect). None with a single set."""
+        if len(self.measurements) < 2:
+            return None
+        out = []
+        for k, held in enumerate(self.measurements):
+            others = [m for i, m in enumerate(self.measurements) if i != k]
+            if held.direction not in {m.direction for m in others}:
+                continue
+            source = self._subset(tuple(i for i in range(len(self.measurements)) if i != k))
+            target = self._subset((k,))
+            chi2 = []
+            for fit in (without, with_effect):
+                refit = source(fit.config, fit.values)
+                r = (target.predict(fit.config, refit.values) - target.measured) / target.sigma
+                chi2.append(float(np.sum(r ** 2)))
+            out.append((chi2[0], chi2[1]))
+        return out
+
+    def _subset(self, indices: tuple[int, ...]) -> "EffectFitter":
+        """A fitter of the same settings on some of the measurement sets (kept: its forwards are reused)."""
+        if indices not in self._subsets:
+            self._subsets[indices] = EffectFitter([self.measurements[i] for i in indices], self.base,
+                                                  free=self.free, points_per_decade=self.points_per_decade,
+                                                  noise_floor_db=self.noise_floor_db,
+                                                  max_evaluations=self.max_evaluations)
+        return self._subsets[indices]
 
     def set_misfits(self, fit: CandidateFit) -> np.ndarray | None:
         """RMS residual (dB) of ``fit`` on each measurement set (None with a single set)."""
