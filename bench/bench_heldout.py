@@ -1,8 +1,8 @@
-"""A held-out check of a named fault on the independent data (issue 12 item 3, measured, not yet a
-rule of the workflow): fit the closest variant with `pad_extent`, without and with the fault, to ONE
-measurement set of a case, predict the OTHER set, and compare the whitened chi^2 of that prediction.
-A fault of the track should predict the set it was not fitted to better; an absorber of model-form
-error need not.
+"""The held-out check of a named fault (docs/discrepancy.md step 6, ``EffectFitter.held_out_chi2``)
+on the independent data: the closest variant with `pad_extent`, without and with the fault, fitted
+to both measurement sets of a case; then each fit refitted to one set (from its joint values) and the
+other set predicted. A fault of the track should predict the set it was not fitted to better (lower
+whitened chi^2); an absorber of model-form error need not.
 
     .venv/bin/python bench/bench_heldout.py C09_B:irregular_spacing B_hang_p2:hanging_sleeper ... [--seed 11]
 """
@@ -12,37 +12,23 @@ import argparse
 import sys
 from pathlib import Path
 
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from helpers.independent_eval import CLOSEST, base_parameters, load_case  # noqa: E402
-from track_dyn_ros.inverse.effect_fit import EffectFitter  # noqa: E402
-from track_dyn_ros.io.independent import independent_measurement_sets  # noqa: E402
-
-#: The two runs of every case, each held out in turn.
-RUNS = ("midspan", "sleeper")
+from helpers.independent_eval import CLOSEST, EXCITATIONS, fitter_for, load_case  # noqa: E402
 
 
-def held_out_chi2(name: str, fault: str, seed: int) -> list[tuple[str, str, float, float, dict]]:
-    """Per (fitted run, predicted run): chi^2 of the prediction without and with ``fault``, and the
-    fault's fitted values."""
-    case = load_case(name)
-    sets = independent_measurement_sets(case, seed=seed)
-    base = base_parameters(case)
-    without = CLOSEST.with_effect("pad_extent")
-    with_fault = without.with_effect(fault)
-    rows = []
-    for fitted, predicted in (RUNS, RUNS[::-1]):
-        source, target = EffectFitter([sets[fitted]], base), EffectFitter([sets[predicted]], base)
-        chi2, values = [], {}
-        for spec in (without, with_fault):
-            fit = source(spec, None)
-            r = (target.predict(spec, fit.values) - target.measured) / target.sigma
-            chi2.append(float(np.sum(r ** 2)))
-            values = {k: v for k, v in fit.values.items() if k in {p.name for p in spec.extra_parameters()}}
-        rows.append((fitted, predicted, chi2[0], chi2[1], values))
-    return rows
+def held_out_rows(name: str, fault: str, seed: int) -> list[tuple[str, str, float, float]]:
+    """Per (fitted run, predicted run): chi^2 of the prediction without and with ``fault``."""
+    fitter = fitter_for(load_case(name), seed)
+    without_spec = CLOSEST.with_effect("pad_extent")
+    without = fitter(without_spec, None)
+    # from the default start, as the workflow searches a located fault (a start that compensated the
+    # fault with extreme track values points the search to the wrong basin)
+    with_fault = fitter(without_spec.with_effect(fault), None)
+    rows = fitter.held_out_chi2(without, with_fault)
+    runs = list(EXCITATIONS)
+    # held_out_chi2's row k predicts set k from the others (two runs: fitted on the other one)
+    return [(runs[1 - k], runs[k], before, after) for k, (before, after) in enumerate(rows)]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -50,15 +36,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("pairs", nargs="+", help="CASE:FAULT, e.g. C09_B:irregular_spacing")
     parser.add_argument("--seed", type=int, default=11)
     args = parser.parse_args(argv)
-    print("| case | fault | fitted → predicted | χ² without → with | fault values (fitted) |")
-    print("|---|---|---|---|---|")
+    print("| case | fault | fitted → predicted | χ² without → with |")
+    print("|---|---|---|---|")
     for pair in args.pairs:
         name, _, fault = pair.partition(":")
         if not fault:
             parser.error(f"{pair!r}: give CASE:FAULT")
-        for fitted, predicted, before, after, values in held_out_chi2(name, fault, args.seed):
-            shown = ", ".join(f"{k} {v:.3g}" for k, v in values.items())
-            print(f"| {name} | {fault} | {fitted} → {predicted} | {before:.0f} → {after:.0f} | {shown} |", flush=True)
+        for fitted, predicted, before, after in held_out_rows(name, fault, args.seed):
+            print(f"| {name} | {fault} | {fitted} → {predicted} | {before:.0f} → {after:.0f} |", flush=True)
     return 0
 
 

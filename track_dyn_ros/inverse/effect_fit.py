@@ -157,21 +157,25 @@ class EffectFitter:
             # (e.g. the resolved pads of a scatter) one coordinate at a time, the others held
             for block in ([params] if len(params) <= 2 else [[p] for p in params]):
                 axes = [p.grid(5 if len(block) == 1 else 3) for p in block]
-                trials = [{**chosen, **{p.name: float(v) for p, v in zip(block, point)}}
-                          for point in np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, len(block))]
-                costs = self._costs(spec, [{**start, **t} for t in trials])
-                if np.isfinite(costs).any():
-                    chosen = trials[int(np.argmin(costs))]
+                points = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, len(block))
+                chosen = self._best_trial(spec, start, chosen, [
+                    {p.name: float(v) for p, v in zip(block, point)} for point in points])
                 # 3 values beside a location are coarse, and the misfit of e.g. a voided sleeper's
                 # support fraction has several minima (its heave and pitch resonances move through
                 # the band): at the chosen location, refine each on a finer grid
                 if any(p.integer for p in block):
                     for p in (p for p in block if not p.integer):
-                        trials = [{**chosen, p.name: float(v)} for v in p.grid(REFINE_POINTS)]
-                        costs = self._costs(spec, [{**start, **t} for t in trials])
-                        if np.isfinite(costs).any():
-                            chosen = trials[int(np.argmin(costs))]
+                        chosen = self._best_trial(spec, start, chosen,
+                                                  [{p.name: float(v)} for v in p.grid(REFINE_POINTS)])
         return {k: v for k, v in chosen.items() if k not in start}
+
+    def _best_trial(self, spec: ModelSpec, start: Mapping[str, float], chosen: dict[str, float],
+                    changes: Sequence[Mapping[str, float]]) -> dict[str, float]:
+        """``chosen`` updated by the one of ``changes`` of lowest cost (solved together); ``chosen``
+        itself if the model cannot be built at any of them."""
+        trials = [{**chosen, **c} for c in changes]
+        costs = self._costs(spec, [{**start, **t} for t in trials])
+        return trials[int(np.argmin(costs))] if np.isfinite(costs).any() else chosen
 
     def __call__(self, spec: ModelSpec, start: Mapping[str, float] | None = None, *,
                  max_evaluations: int | None = None) -> CandidateFit:
@@ -195,11 +199,10 @@ class EffectFitter:
             return None
         out = []
         for k, held in enumerate(self.measurements):
-            others = [m for i, m in enumerate(self.measurements) if i != k]
-            if held.direction not in {m.direction for m in others}:
+            others = tuple(i for i in range(len(self.measurements)) if i != k)
+            if held.direction not in {self.measurements[i].direction for i in others}:
                 continue
-            source = self._subset(tuple(i for i in range(len(self.measurements)) if i != k))
-            target = self._subset((k,))
+            source, target = self._subset(others), self._subset((k,))
             chi2 = []
             for fit in (without, with_effect):
                 refit = source(fit.config, fit.values)
