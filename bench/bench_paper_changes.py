@@ -19,10 +19,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from track_dyn_ros.model.spec import PAPER_COUPLING  # noqa: E402
 from track_dyn_ros.model.track import TrackModel  # noqa: E402
 from track_dyn_ros.model.waveguide import default_frequencies  # noqa: E402
 
-PAPER = dict(pad_attachment="node", contact_patch_m=0.0, n_waves=30)
+PAPER = PAPER_COUPLING
 CASES = [("track_a", "vertical", {}), ("track_a", "lateral", {}), ("track_b", "vertical", {}),
          ("track_b", "lateral", {}), ("track_a", "vertical", dict(sleeper="mass", pad_config="one")),
          ("track_b", "vertical", dict(sleeper="mass", pad_config="one"))]

@@ -155,18 +155,23 @@ def test_beam_rail_is_unaffected_by_attachment_and_patch():
     assert np.array_equal(a.transfer_receptance, b.transfer_receptance)
 
 
-def test_the_converged_fe_model_is_one_spec_and_the_default_stays_the_papers():
-    """ModelSpec.converged(): pads over the foot width, a 20 mm patch, all waves (the measurements
-    of docs/track.md "Converged coupling"). The default keeps the paper's point pads and load and 30
-    waves until the converged model meets the fit's speed target (issue 11, bench/RESULTS.md)."""
+def test_the_default_is_the_converged_coupling_and_the_papers_is_an_option():
+    """The default model (ModelSpec(), TrackModel's fields, from_preset) is the converged coupling:
+    pads over the foot width, a 20 mm patch, all waves (docs/track.md "Converged coupling");
+    ModelSpec.paper() and the 'paper_coupling' variant token keep the paper's point pads and load
+    and 30 waves."""
     spec = ModelSpec.converged()
     assert (spec.pad_attachment, spec.contact_patch_m, spec.n_waves) == ("distributed", 0.02, None)
-    model = TrackModel.from_preset("track_a", "vertical", spec, n_sleepers=5)
+    assert ModelSpec() == spec
+    model = TrackModel.from_preset("track_a", "vertical", n_sleepers=5)
     assert (model.pad_attachment, model.patch_length, model.n_waves) == ("distributed", 0.02, None)
-    default = ModelSpec()
-    assert (default.pad_attachment, default.contact_patch_m, default.n_waves) == ("node", 0.0, 30)
-    paper = TrackModel.from_preset("track_a", "vertical", n_sleepers=5)
-    assert paper.patch_length == 0.0 and paper.n_waves == 30 and paper.pad_attachment == "node"
+    paper = ModelSpec.paper()
+    assert (paper.pad_attachment, paper.contact_patch_m, paper.n_waves) == ("node", 0.0, 30)
+    nodal = TrackModel.from_preset("track_a", "vertical", paper, n_sleepers=5)
+    assert nodal.patch_length == 0.0 and nodal.n_waves == 30 and nodal.pad_attachment == "node"
+    assert ModelSpec.parse("fe_rail/mass_sleeper/paper_coupling") == ModelSpec.paper(sleeper="mass")
+    assert ModelSpec.parse(paper.variant) == paper and paper.variant.endswith("/paper_coupling")
+    assert ModelSpec.parse(spec.variant) == spec and "paper" not in spec.variant
     assert ModelSpec.converged(n_waves=190).n_waves == 190
 
 
@@ -235,7 +240,7 @@ def test_190_waves_are_converged_against_all_waves(converged_responses, directio
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "30 waves (the paper's choice, the package's default before issue 11) drop local compliance of the 20 mm patch "
+    "30 waves (the paper's choice, ModelSpec.paper(); the package's default before issue 11) drop local compliance of the 20 mm patch "
     "and of the pad strips that the evanescent waves carry: 4.4 / 1.6 dB decay (4 kHz), 5.8 / 2.7 dB "
     "point mobility (4.3 kHz) vertical / lateral against all waves. docs/track.md."))
 @pytest.mark.parametrize("direction", ["vertical", "lateral"])

@@ -20,7 +20,8 @@ from track_dyn_ros.model.kinds import rail_kind, sleeper_kind
 from track_dyn_ros.model.parameters import TrackParameters
 from track_dyn_ros.model.waveguide import DEFAULT_N_WAVES
 
-__all__ = ["ModelSpec", "BaselineSpec", "PAD_CONFIGURATIONS", "PAD_ATTACHMENTS", "CONTACT_PATCH_M", "COUPLED_N_WAVES"]
+__all__ = ["ModelSpec", "BaselineSpec", "PAD_CONFIGURATIONS", "PAD_ATTACHMENTS", "CONTACT_PATCH_M", "COUPLED_N_WAVES",
+           "PAPER_COUPLING"]
 
 #: Pad layouts across the foot (§4.3): see section.pad_spring_layout.
 PAD_CONFIGURATIONS = ("one", "three", "three_edges", "all")
@@ -31,13 +32,15 @@ PAD_ATTACHMENTS = ("node", "distributed")
 CONTACT_PATCH_M = 0.020
 
 
-#: Waves in the residue sum of the converged coupling (ModelSpec.converged): all (None). With the
-#: pad over the foot width and the 20 mm patch, mesh 1 needs 190 of its 207 waves for 0.2 dB decay /
-#: 0.5 dB point mobility against all, 30 miss up to 4.4 / 5.8 dB (docs/track.md "Converged
-#: coupling"); all waves cost little more than 190. A beam rail has 6 waves: None and 30 are the
-#: same model. The default model keeps the paper's point attachment and 30 waves
-#: (waveguide.DEFAULT_N_WAVES) until the converged one meets the fit's speed target (issue 11).
+#: Waves in the residue sum of the default (converged) coupling: all (None). With the pad over the
+#: foot width and the 20 mm patch, mesh 1 needs 190 of its 207 waves for 0.2 dB decay / 0.5 dB
+#: point mobility against all, while 30 (the paper's) miss by up to 4.4 / 5.8 dB (docs/track.md
+#: "Converged coupling"); all waves cost little more than 190. A beam rail has 6 waves: None and 30
+#: are the same model.
 COUPLED_N_WAVES: int | None = None
+#: The paper's coupling numerics (§2.3: each pad spring on one foot node, point force and response
+#: on a head node, 30 waves), kept as an option: ModelSpec.paper(), the 'paper_coupling' variant token.
+PAPER_COUPLING: dict[str, Any] = {"pad_attachment": "node", "contact_patch_m": 0.0, "n_waves": DEFAULT_N_WAVES}
 
 
 def check_pad_attachment(value) -> None:
@@ -58,7 +61,7 @@ class ModelSpec:
     sleeper: registered sleeper kind ('flexible', §2.4; 'mass', §4.1); pad_config: spring layout
     across the foot ('three', 'one', 'three_edges', 'all'); pad_lines: lines of springs along the
     rail; n_sleepers: supports modelled (None: the parameters' n_sleepers, 131 for the presets);
-    n_waves: waves in the residue sum (None, the default: all; the paper used 30);
+    n_waves: waves in the residue sum (None, the default: all; the paper used 30, :meth:`paper`);
     pad_attachment: 'distributed' (default: each pad spring spread over the foot width it stands
     for, by tributary width) or 'node' (each spring on one foot node, the paper's);
     contact_patch_m: size (m) of the square head patch over which force and response are spread
@@ -73,9 +76,9 @@ class ModelSpec:
     pad_config: str = "three"
     pad_lines: int = 1
     n_sleepers: int | None = None
-    n_waves: int | None = DEFAULT_N_WAVES
-    pad_attachment: str = "node"
-    contact_patch_m: float = 0.0
+    n_waves: int | None = COUPLED_N_WAVES
+    pad_attachment: str = "distributed"
+    contact_patch_m: float = CONTACT_PATCH_M
     effects: tuple[str, ...] = ()
     effect_values: tuple[tuple[str, float], ...] = ()
 
@@ -99,12 +102,21 @@ class ModelSpec:
     # ---------------------------------------------------------------------------- construction
     @classmethod
     def converged(cls, **fields: Any) -> "ModelSpec":
-        """The coupling converged in its numerical parameters (issue 11, docs/track.md "Converged
-        coupling"): pads over the foot width, a 20 mm contact patch of hammer and accelerometer,
-        all waves; ``fields`` override. About 3x the cost of the default (the paper's point pads
-        and load, 30 waves), which is why it is not yet the default."""
+        """The coupling converged in its numerical parameters, which is the default (issue 11,
+        docs/track.md "Converged coupling"): pads over the foot width, a 20 mm contact patch of
+        hammer and accelerometer, all waves; ``fields`` override."""
         return cls(**{"pad_attachment": "distributed", "contact_patch_m": CONTACT_PATCH_M,
                       "n_waves": COUPLED_N_WAVES, **fields})
+
+    @classmethod
+    def paper(cls, **fields: Any) -> "ModelSpec":
+        """The paper's coupling numerics (pad springs on single foot nodes, point force and response,
+        30 waves): not converged in the waves or the mesh (docs/track.md), kept to reproduce the
+        paper and to compare; ``fields`` override."""
+        return cls(**{**PAPER_COUPLING, **fields})
+
+    def has_paper_coupling(self) -> bool:
+        return all(getattr(self, k) == v for k, v in PAPER_COUPLING.items())
 
     @staticmethod
     def baseline(**fields: Any) -> "ModelSpec":
@@ -116,8 +128,9 @@ class ModelSpec:
     def parse(cls, variant: str, **fields: Any) -> "ModelSpec":
         """A spec from a variant name: tokens separated by '/' or '+' among 'flexible_sleeper',
         'mass_sleeper' (any '<kind>_sleeper'), 'fe_rail', 'beam_rail' (any '<kind>_rail'),
-        '<layout>_pad_springs' (optionally '_x<lines>'), '<n>_pad_lines'; e.g. 'flexible_sleeper'
-        (the default model) or 'fe_rail/mass_sleeper/one_pad_springs'. ``fields`` override."""
+        '<layout>_pad_springs' (optionally '_x<lines>'), '<n>_pad_lines', 'paper_coupling' (the
+        paper's point pads and load and 30 waves, :meth:`paper`); e.g. 'flexible_sleeper' (the
+        default model) or 'fe_rail/mass_sleeper/one_pad_springs'. ``fields`` override."""
         spec: dict[str, Any] = {}
         for token in filter(None, (t.strip().lower() for t in str(variant).replace("+", "/").split("/"))):
             if token.endswith("_pad_springs") or "_pad_springs_x" in token:
@@ -125,6 +138,8 @@ class ModelSpec:
                 spec["pad_config"] = layout
                 if lines.startswith("_x"):
                     spec["pad_lines"] = int(lines[2:])
+            elif token == "paper_coupling":
+                spec.update(PAPER_COUPLING)
             elif token.endswith("_pad_lines"):
                 spec["pad_lines"] = int(token[: -len("_pad_lines")])
             elif token.endswith("_sleeper"):
@@ -148,7 +163,8 @@ class ModelSpec:
     def variant(self) -> str:
         """Short name, e.g. 'fe_rail/flexible_sleeper/three_pad_springs' (parse() reads it back)."""
         lines = f"_x{self.pad_lines}" if self.pad_lines > 1 else ""
-        return f"{self.rail}_rail/{self.sleeper}_sleeper/{self.pad_config}_pad_springs{lines}"
+        paper = "/paper_coupling" if self.has_paper_coupling() else ""
+        return f"{self.rail}_rail/{self.sleeper}_sleeper/{self.pad_config}_pad_springs{lines}{paper}"
 
     def describe(self) -> str:
         """E.g. "beam rail, mass sleepers, pad 'one' + hanging_sleepers"."""

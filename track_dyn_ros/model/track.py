@@ -23,8 +23,9 @@ from track_dyn_ros.model.kinds import rail_kind, sleeper_kind
 from track_dyn_ros.model.parameters import TrackParameters, _axis_name, load_preset
 from track_dyn_ros.model.rail import RailModel
 from track_dyn_ros.model.reprs import compact_track_repr, frequency_span, short_repr
-from track_dyn_ros.model.spec import PAD_CONFIGURATIONS, ModelSpec, check_contact_patch, check_pad_attachment
-from track_dyn_ros.model.waveguide import DEFAULT_N_WAVES, FreeRailWaves, default_frequencies
+from track_dyn_ros.model.spec import (CONTACT_PATCH_M, COUPLED_N_WAVES, PAD_CONFIGURATIONS, ModelSpec, check_contact_patch,
+                                      check_pad_attachment)
+from track_dyn_ros.model.waveguide import FreeRailWaves, default_frequencies
 
 
 @dataclass(frozen=True)
@@ -61,11 +62,11 @@ class TrackModel:
     pad_lines: int = 1
     pad_line_spacing: float = 0.06
     rail_seat_position: float = 0.5
-    n_waves: int | None = DEFAULT_N_WAVES
+    n_waves: int | None = COUPLED_N_WAVES
     sleeper_spacing: float = 0.6
     description: str = ""
-    pad_attachment: str = "node"
-    contact_patch_m: float = 0.0
+    pad_attachment: str = "distributed"
+    contact_patch_m: float = CONTACT_PATCH_M
     _cache: dict = field(default_factory=dict, repr=False)
 
     def __repr__(self) -> str:

@@ -1,7 +1,7 @@
 """``track-dyn reproduce [--out DIR] [--figures 9,11]``: the model curves of the paper's figures.
 
-Computes the coupled track model (the default: 2.5D FE rail, mesh 1, the paper's point pads and
-load, 30 waves; Table 1-2 parameters) for the
+Computes the coupled track model (the default: 2.5D FE rail, mesh 1, pads over the foot width,
+a 20 mm contact patch, all waves; Table 1-2 parameters) for the
 configurations of the paper's Figs. 5, 9-17, 19-23 and 25-28 (Fig. 8, which needs the finer
 mesh 2 and costs about 25 s more when its waves are not cached, on request) and writes one PNG
 per figure. Only model curves: the paper's measurements are not available. Each model
