@@ -23,6 +23,7 @@ from track_dyn_ros.model.decay import band_energy_average, third_octave_bands
 from track_dyn_ros.model.pad import RailPad
 from track_dyn_ros.model.parameters import load_preset
 from track_dyn_ros.model.sleeper import MassSleeper
+from track_dyn_ros.model.spec import PAPER_COUPLING
 from track_dyn_ros.model.track import Support, TrackModel
 from track_dyn_ros.model.waveguide import default_frequencies
 
@@ -144,7 +145,7 @@ def _band_levels_db(freqs, values) -> np.ndarray:
 #: compliance under the 20 mm contact patch, which a beam (rigid section) has none of: with it the
 #: decay rates differ by up to 3.2 dB (Track A, 1 kHz) / 1.0 dB (Track B) below 2 kHz
 #: (docs/track.md "Converged coupling").
-BEAM_LIKE_FE = dict(pad_attachment="node", contact_patch_m=0.0, n_waves=30)
+BEAM_LIKE_FE = PAPER_COUPLING
 
 
 @pytest.fixture(scope="module")
