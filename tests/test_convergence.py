@@ -196,12 +196,7 @@ SLOW_INTERVALS = 8
 @pytest.fixture(scope="module")
 def converged_responses():
     """{(direction, mesh, n_waves): TrackResponse} and the bands, from one eigen-solve per mesh."""
-    import importlib.util
-    from pathlib import Path
-    spec = importlib.util.spec_from_file_location(
-        "bench_convergence", Path(__file__).resolve().parents[1] / "bench" / "bench_convergence.py")
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = _bench_module("bench_convergence")
     from track_dyn_ros.model.band_grid import band_grid
     from track_dyn_ros.model.decay import third_octave_bands
     bands = third_octave_bands(50.0, 5000.0, base=10)
@@ -296,12 +291,41 @@ def test_mesh1_and_mesh2_band_point_mobilities_agree(converged_responses, direct
         assert np.max(diff) <= 0.5, (where, diff)
 
 
+def _bench_module(name):
+    import importlib.util
+    from pathlib import Path
+    spec = importlib.util.spec_from_file_location(name, Path(__file__).resolve().parents[1] / "bench" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("direction, centre_hz", [("vertical", 3350.0), ("lateral", 613.0)])
+def test_mesh1_and_mesh2_point_mobilities_differ_per_line_only_by_a_peak_shift(direction, centre_hz):
+    """The closest well-posed per-line form of (b)/(c): around the worst lines of the per-line
+    criterion (mid-span; docs/track.md), on a fine grid (0.1 % steps, +/-6 %), mesh 1 and mesh 2
+    differ by more than 0.5 dB per line, but once mesh 1's frequency axis is scaled by one factor
+    within +/-1 % they agree within 0.5 dB per line: the difference is the meshes' resonance
+    frequencies (measured +0.21 % / +0.62 %, leaving 0.14 / 0.02 dB; bench/bench_peak_shift.py),
+    not the coupling's levels or damping."""
+    bench = _bench_module("bench_peak_shift")
+    f = np.geomspace(centre_hz * (1 - bench.HALF_WIDTH), centre_hz * (1 + bench.HALF_WIDTH), 121)
+    l1, l2 = (bench.level_db(TrackModel.from_preset("track_a", direction, mesh=m), f, "mid_span")
+              for m in ("mesh1", "mesh2"))
+    inner = (f > centre_hz * (1 - bench.HALF_WIDTH + 0.012)) & (f < centre_hz * (1 + bench.HALF_WIDTH - 0.012))
+    assert np.max(np.abs(l1 - l2)[inner]) > 0.5                   # the per-line criterion fails here
+    scale, left = bench.aligned_difference(f, l1, l2, inner)
+    assert abs(scale - 1) <= 0.01 and left <= 0.5, (scale, left)
+
+
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "Per line, mesh1 and mesh2 differ by 1.11 dB vertically (3.35 kHz) and 1.04 dB laterally "
-    "(613 Hz, the torsional pinned-pinned peak): the two meshes' free-rail resonances are a few "
-    "tenths of a per cent apart, which moves lightly damped peaks and dips by more than a line's "
-    "tolerance (docs/track.md)."))
+    "Ill-posed for the given meshes: per line, mesh1 and mesh2 differ by 1.11 dB vertically (3.35 kHz; "
+    "2.17 dB on a 0.1 % grid) and 1.04 dB laterally (613 Hz, the torsional pinned-pinned peak; 1.35 dB), "
+    "because their free-rail resonances are 0.2-0.6 % apart; scaling mesh1's frequency axis by that "
+    "much leaves 0.02-0.15 dB (test above). 0.5 dB per line at these peaks needs resonances within "
+    "0.05-0.2 %, a property of the two meshes that no coupling method changes (docs/track.md)."))
 @pytest.mark.parametrize("direction", ["vertical", "lateral"])
 def test_mesh1_and_mesh2_point_mobilities_agree_per_line(converged_responses, direction):
     r = converged_responses
