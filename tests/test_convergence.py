@@ -266,7 +266,9 @@ def test_mesh1_and_mesh2_decay_rates_agree(converged_responses, direction):
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
     "The 4 kHz band, vertical: mesh1 vs mesh2 0.24 dB, while mesh2 vs the fine mesh differ by 0.37 dB "
-    "there: mesh2 is no yardstick for 0.2 dB at 4 kHz (docs/track.md)."))
+    "there (mesh1 vs fine 0.61 dB): the band lies just below the second cross-section cut-on, which "
+    "mesh1 places 9.5 % above mesh2 (5278 / 4820 / 4749 Hz, fine); a property of the given meshes, "
+    "not of the coupling (docs/track.md)."))
 def test_mesh1_and_mesh2_vertical_decay_rates_agree_in_the_4khz_band(converged_responses):
     r = converged_responses
     lines, bands = _mesh_limits(r, "vertical")
