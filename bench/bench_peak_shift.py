@@ -32,6 +32,14 @@ HALF_WIDTH = 0.06          # the window spans centre x (1 -/+ 6 %)
 SCALES = np.linspace(0.99, 1.01, 401)
 
 
+def window(centre_hz: float, points: int) -> tuple[np.ndarray, np.ndarray]:
+    """(frequencies, inner mask): ``points`` log-spaced lines over centre x (1 -/+ HALF_WIDTH), and
+    the lines far enough inside that a shift of up to 1 % stays in the window."""
+    f = np.geomspace(centre_hz * (1 - HALF_WIDTH), centre_hz * (1 + HALF_WIDTH), points)
+    inner = (f > centre_hz * (1 - HALF_WIDTH + 0.012)) & (f < centre_hz * (1 + HALF_WIDTH - 0.012))
+    return f, inner
+
+
 def level_db(model: TrackModel, freqs: np.ndarray, point: str) -> np.ndarray:
     return 20 * np.log10(np.abs(getattr(model.evaluate(freqs), f"point_mobility_{point}")))
 
@@ -56,9 +64,8 @@ def main(argv=None) -> int:
     for direction, point, centre in WINDOWS:
         for mesh in ("mesh1", "mesh2"):
             models.setdefault((direction, mesh), TrackModel.from_preset("track_a", direction, mesh=mesh))
-        f = np.geomspace(centre * (1 - HALF_WIDTH), centre * (1 + HALF_WIDTH), args.points)
+        f, inner = window(centre, args.points)
         l1, l2 = (level_db(models[direction, m], f, point) for m in ("mesh1", "mesh2"))
-        inner = (f > centre * (1 - HALF_WIDTH + 0.012)) & (f < centre * (1 + HALF_WIDTH - 0.012))
         diff = np.abs(l1 - l2)[inner]
         p1, p2 = (f[np.argmax(level)] for level in (l1, l2))
         s, left = aligned_difference(f, l1, l2, inner)

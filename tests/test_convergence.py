@@ -312,10 +312,9 @@ def test_mesh1_and_mesh2_point_mobilities_differ_per_line_only_by_a_peak_shift(d
     frequencies (measured +0.21 % / +0.62 %, leaving 0.14 / 0.02 dB; bench/bench_peak_shift.py),
     not the coupling's levels or damping."""
     bench = _bench_module("bench_peak_shift")
-    f = np.geomspace(centre_hz * (1 - bench.HALF_WIDTH), centre_hz * (1 + bench.HALF_WIDTH), 121)
+    f, inner = bench.window(centre_hz, 121)
     l1, l2 = (bench.level_db(TrackModel.from_preset("track_a", direction, mesh=m), f, "mid_span")
               for m in ("mesh1", "mesh2"))
-    inner = (f > centre_hz * (1 - bench.HALF_WIDTH + 0.012)) & (f < centre_hz * (1 + bench.HALF_WIDTH - 0.012))
     assert np.max(np.abs(l1 - l2)[inner]) > 0.5                   # the per-line criterion fails here
     scale, left = bench.aligned_difference(f, l1, l2, inner)
     assert abs(scale - 1) <= 0.01 and left <= 0.5, (scale, left)
