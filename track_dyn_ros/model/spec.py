@@ -14,6 +14,7 @@ parameter values. Fits, the discrepancy workflow, ``track-dyn reproduce``, the n
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from types import MappingProxyType
 from typing import Any, Mapping
 
 from track_dyn_ros.model.kinds import rail_kind, sleeper_kind
@@ -40,7 +41,8 @@ CONTACT_PATCH_M = 0.020
 COUPLED_N_WAVES: int | None = None
 #: The paper's coupling numerics (§2.3: each pad spring on one foot node, point force and response
 #: on a head node, 30 waves), kept as an option: ModelSpec.paper(), the 'paper_coupling' variant token.
-PAPER_COUPLING: dict[str, Any] = {"pad_attachment": "node", "contact_patch_m": 0.0, "n_waves": DEFAULT_N_WAVES}
+PAPER_COUPLING: Mapping[str, Any] = MappingProxyType(
+    {"pad_attachment": "node", "contact_patch_m": 0.0, "n_waves": DEFAULT_N_WAVES})
 
 
 def check_pad_attachment(value) -> None:
@@ -116,6 +118,7 @@ class ModelSpec:
         return cls(**{**PAPER_COUPLING, **fields})
 
     def has_paper_coupling(self) -> bool:
+        """Whether this spec uses the paper's coupling numerics (the 'paper_coupling' token)."""
         return all(getattr(self, k) == v for k, v in PAPER_COUPLING.items())
 
     @staticmethod
