@@ -150,6 +150,36 @@ def test_an_effect_that_raises_the_misfit_of_one_set_is_not_named(two_effects):
     assert named.effects_named == ("test_real_cause",)
 
 
+def test_when_the_best_screened_candidate_is_refused_the_next_is_judged(two_effects):
+    """A screening fit is short and can misrank candidates: when the best one is refused after
+    its full fit (here: it raises one measurement set's misfit), the next finalist is fitted and
+    judged, and named if it passes; the reason says what was refused before it. With
+    ``finalists=1`` (judging only the best) nothing is named."""
+    class Fitter:
+        def __call__(self, config, start, max_evaluations=None):
+            if "test_small_absorber" in config.effects:       # ranks first in the screening
+                return _fit(config, 0.10 * MODEL_FORM)
+            if "test_real_cause" in config.effects:
+                return _fit(config, 0.15 * MODEL_FORM)
+            return _fit(config, MODEL_FORM)
+
+        def set_misfits(self, fit):
+            if "test_small_absorber" in fit.config.effects:
+                return np.array([0.2, 1.6])                    # trades one set for the other
+            return np.array([0.3, 0.4]) if fit.config.effects else np.array([1.5, 1.4])
+
+    catalogue = ["test_small_absorber", "test_real_cause"]
+    report = diagnose(Fitter(), directions=["vertical"], catalogue=catalogue)
+    first = report.iterations[0]
+    assert min(first.candidates, key=lambda c: c.delta_bic).effect == "test_small_absorber"
+    assert report.effects_named == ("test_real_cause",)
+    assert "refused before it: test_small_absorber: does not lower the misfit of every measurement set" \
+        in first.reason
+    only_best = diagnose(Fitter(), directions=["vertical"], catalogue=catalogue, finalists=1)
+    assert only_best.effects_named == ()
+    assert only_best.iterations[0].reason.startswith("no effect accepted (test_small_absorber: ")
+
+
 def test_a_fault_that_predicts_a_held_out_set_worse_is_not_named():
     """A fault one set determines must, refitted without each set, predict that set better than the
     model without it; one that makes a held-out prediction worse is refused. A fault with several

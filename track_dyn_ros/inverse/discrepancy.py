@@ -333,15 +333,39 @@ def _held_out_refusal(fitter, current: CandidateFit, trial: CandidateFit, effect
     return f"does not predict every held-out measurement set better (chi2 without -> with: {text})"
 
 
+def _judge_finalist(fitter, current: CandidateFit, best: CandidateScore, fits: dict, scores: list,
+                    floor: np.ndarray, threshold: float, min_excess: float, say) -> tuple[CandidateScore, str | None]:
+    """Fit a screened candidate to convergence (from its screening estimate and from the default
+    start: a short screening fit can stop short of the effect's basin when the current model
+    compensated the missing effect) and judge it; returns its score (also written to ``scores``
+    and its fit to ``fits``) and None if accepted, else why not."""
+    if best.misfit_db < current.misfit_db:
+        say(f"fitting {best.effect} to convergence, from its estimate and from the default start")
+        full = fitter(current.config.with_effect(best.effect), fits[best.effect].values)
+        if full.bic < fits[best.effect].bic:
+            fits[best.effect] = full
+        fits[best.effect] = _converged(fitter, fits[best.effect])
+        i = scores.index(best)
+        best = scores[i] = _score(current, fits[best.effect], best.effect, floor)
+    refusal = _acceptable(best, current, threshold, min_excess)
+    if refusal is None and hasattr(fitter, "set_misfits"):
+        refusal = _per_set_refusal(fitter, current, fits[best.effect])
+    if refusal is None and hasattr(fitter, "held_out_chi2"):
+        say(f"checking {best.effect} on held-out measurement sets")
+        refusal = _held_out_refusal(fitter, current, fits[best.effect], best.effect)
+    return best, refusal
+
+
 def diagnose(fitter: Fitter, *, directions: Sequence[str], baseline: ModelSpec = BASELINE,
              catalogue: Sequence[str] | None = None, max_iterations: int = 3,
              threshold: float = 10.0, min_excess_explained: float = 0.2, screening_evaluations: int = 30,
-             progress: Callable[[str], None] | None = None) -> DiscrepancyReport:
+             finalists: int = 3, progress: Callable[[str], None] | None = None) -> DiscrepancyReport:
     """Run the workflow with ``fitter(config, start_values, max_evaluations=None) -> CandidateFit``
     on data measured in ``directions``. ``catalogue`` limits the effects tried (default: all
     registered). Candidates are first screened with short fits (``screening_evaluations`` model
     evaluations each); the best one (if it lowers the misfit at all) is then fitted to
-    convergence before it is judged.
+    convergence before it is judged, and if it is refused the next best, up to ``finalists``
+    candidates that lower the misfit (a short screening fit can misrank them).
 
     Model selection that model-form error cannot fool: the current model's residuals give a
     model-form floor per (direction, quantity) (:meth:`CandidateFit.model_form_floor_db`: what the
@@ -393,37 +417,31 @@ def diagnose(fitter: Fitter, *, directions: Sequence[str], baseline: ModelSpec =
             fits[n] = trial
             scores.append(_score(current, trial, n, floor))
         # the best by the criterion among the candidates that lower the misfit at all (one that
-        # changes nothing can rank first by a parameter's worth of BIC and hide the rest)
+        # changes nothing can rank first by a parameter's worth of BIC and hide the rest); a
+        # screening fit is short, so when the best is refused after its full fit, the next ones
+        # (up to ``finalists``) are fitted and judged in turn
         lowering = [c for c in scores if c.misfit_db < current.misfit_db and c.excess_explained > 0.02]
-        best = min(lowering or scores, key=lambda c: c.delta_bic)
-        if best.misfit_db < current.misfit_db:
-            # a short screening fit can stop short of the effect's basin (a baseline that
-            # compensated the missing effect leaves the start in another one): judge the fit
-            # converged from the screening estimate and from the default start
-            say(f"fitting {best.effect} to convergence, from its estimate and from the default start")
-            full = fitter(current.config.with_effect(best.effect), fits[best.effect].values)
-            if full.bic < fits[best.effect].bic:
-                fits[best.effect] = full
-            fits[best.effect] = _converged(fitter, fits[best.effect])
-            i = scores.index(best)
-            best = scores[i] = _score(current, fits[best.effect], best.effect, floor)
-        refusal = _acceptable(best, current, threshold, min_excess_explained)
-        if refusal is None and hasattr(fitter, "set_misfits"):
-            refusal = _per_set_refusal(fitter, current, fits[best.effect])
-        if refusal is None and hasattr(fitter, "held_out_chi2"):
-            say(f"checking {best.effect} on held-out measurement sets")
-            refusal = _held_out_refusal(fitter, current, fits[best.effect], best.effect)
+        ranked = sorted(lowering, key=lambda c: c.delta_bic)[:finalists] or [min(scores, key=lambda c: c.delta_bic)]
+        refused = []
+        for best in ranked:
+            best, refusal = _judge_finalist(fitter, current, best, fits, scores, floor, threshold,
+                                            min_excess_explained, say)
+            if refusal is None:
+                break
+            refused.append(f"{best.effect}: {refusal}")
         if refusal is None:
             accepted = fits[best.effect]
             reason = (f"lowers the BIC by {-best.delta_bic:.1f} with the model-form floor and removes "
                       f"{100 * best.excess_explained:.0f} % of the misfit beyond the noise (misfit "
                       f"{current.misfit_db:.2f} -> {accepted.misfit_db:.2f} dB)")
+            if refused:
+                reason += f"; refused before it: {'; '.join(refused)}"
             report.iterations.append(DiscrepancyIteration(current, scores, best.effect, reason))
             current = accepted
             report.final = current
         else:
             report.iterations.append(DiscrepancyIteration(
-                current, scores, None, f"no effect accepted (best {best.effect}: {refusal})"))
+                current, scores, None, f"no effect accepted ({'; '.join(refused)})"))
             break
     else:
         report.iterations.append(DiscrepancyIteration(
