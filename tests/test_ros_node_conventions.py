@@ -75,7 +75,7 @@ def test_sim_time_with_play_clock_gives_recorded_stamps_never_zero(tmp_path, mon
             writer.write("/measurement_set", convert.MEASUREMENT_SET_TYPE, msg,
                          log_time_ns=recorded_start + i * 200_000_000)
     try:
-        peer.wait_for_node()
+        peer.wait_for_node(summary=False)       # sim time: no summary before the first /clock
         play = subprocess.run([sys.executable, "-m", "track_dyn_ros", "play", str(bag_path), "--clock"],
                               env=ros_env(domain), capture_output=True, text=True, timeout=TIMEOUT_S, cwd=ROOT)
         assert play.returncode == 0, play.stderr + play.stdout

@@ -65,11 +65,21 @@ class Peer:
                 raise AssertionError(f"timed out after {timeout} s waiting for {what}")
             self.executor.spin_once(timeout_sec=0.05)
 
-    def wait_for_node(self) -> None:
+    def wait_for_node(self, summary: bool = True) -> None:
+        """Until the node's outputs reach this peer. Seeing the node's publishers is not enough:
+        its writers may not have matched this peer's readers yet (discovery is not symmetric in
+        time), and a volatile reliable writer drops what it publishes before it matched, e.g. the
+        first decay rate of a burst. The node's periodic summary arriving on /diagnostics (whose
+        reader is created last, and discovery announces a participant's readers in order) shows
+        its writers have matched every reader of this peer. ``summary=False`` for a node on sim
+        time before any /clock, whose summary timer does not run yet."""
         self.spin_until(lambda: self.publisher.get_subscription_count() >= 1
                         and self.node.count_publishers("decay_rate") >= 1
                         and self.node.count_publishers("track_estimate") >= 1
-                        and self.node.count_publishers("/diagnostics") >= 1, what="the node to appear")
+                        and self.node.count_publishers("/diagnostics") >= 1
+                        and (not summary or any(s.name.endswith(": monitor")
+                                                for a in self.diagnostics for s in a.status)),
+                        what="the node to appear")
 
     def publish(self, msg: dict) -> None:
         self.publisher.publish(SERIALIZE(msg))
