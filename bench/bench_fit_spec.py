@@ -27,7 +27,11 @@ sys.path.insert(0, str(ROOT / "bench"))
 
 from bench_fit import start_arguments  # noqa: E402
 
-CONVERGED = {"pad_attachment": "distributed", "contact_patch_m": 0.02, "n_waves": None}
+from track_dyn_ros.model.spec import ModelSpec  # noqa: E402
+
+#: ModelSpec.converged()'s numerical fields, passed to the code under test (which may predate them
+#: as defaults)
+CONVERGED = {k: getattr(ModelSpec.converged(), k) for k in ("pad_attachment", "contact_patch_m", "n_waves")}
 
 
 def _imported_from(env: dict, code: Path) -> str:

@@ -169,17 +169,16 @@ def _factors(waves: FreeRailWaves, rows: slice, conn, exc_v, resp_v):
     and resp_index (R,): response r's column of a_resp (responses usually share one vector)."""
     uniq_r, inv_r = np.unique(resp_v, axis=1, return_inverse=True)
     uniq_e, inv_e = np.unique(exc_v, axis=1, return_inverse=True)
-    modes, norms = waves.modes[rows], waves.modal_norms[rows, :, None]
-    nf, nw, n = modes.shape
-    # every vector in one GEMM over the (frequency, wave) rows: the mode shapes are read once
-    vectors = np.concatenate([conn, uniq_r, uniq_e], axis=1)
-    proj = (modes.reshape(nf * nw, n) @ vectors).reshape(nf, nw, vectors.shape[1])
+    w = FreeRailWaves(waves.frequencies_hz[rows], waves.wavenumbers[rows], waves.modes[rows],
+                      waves.modal_norms[rows], waves.parity)
+    # every vector in one projection (one GEMM): the mode shapes are read once
+    proj = w.projections(np.concatenate([conn, uniq_r, uniq_e], axis=1))
     m, nr = conn.shape[1], uniq_r.shape[1]
     b_conn = proj[:, :, :m]
-    a_conn = -1j * b_conn / norms
-    a_resp = -1j * proj[:, :, m:m + nr] / norms
+    a_conn = w.response_factors(b_conn)
+    a_resp = w.response_factors(proj[:, :, m:m + nr])
     b_exc = proj[:, :, m + nr:][:, :, inv_e.ravel()]
-    return waves.wavenumbers[rows], a_conn, b_conn, a_resp, b_exc, inv_r.ravel()
+    return w.wavenumbers, a_conn, b_conn, a_resp, b_exc, inv_r.ravel()
 
 
 #: Support-independent parts of recent coupled solves (:class:`_Geometry`), key -> (a weak reference

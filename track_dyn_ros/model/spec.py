@@ -106,9 +106,8 @@ class ModelSpec:
     def converged(cls, **fields: Any) -> "ModelSpec":
         """The coupling converged in its numerical parameters, which is the default (issue 11,
         docs/track.md "Converged coupling"): pads over the foot width, a 20 mm contact patch of
-        hammer and accelerometer, all waves; ``fields`` override."""
-        return cls(**{"pad_attachment": "distributed", "contact_patch_m": CONTACT_PATCH_M,
-                      "n_waves": COUPLED_N_WAVES, **fields})
+        hammer and accelerometer, all waves (the field defaults); ``fields`` override."""
+        return cls(**fields)
 
     @classmethod
     def paper(cls, **fields: Any) -> "ModelSpec":

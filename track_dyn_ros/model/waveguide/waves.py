@@ -121,8 +121,11 @@ class FreeRailWaves:
 
         Eq. 15: alpha = -i sum_n (r.phi_n)(phi_n.f)/(phi_n^T D(kappa_n) phi_n) exp(-i kappa_n x).
         """
-        a = -1j * self.projections(response) / self.modal_norms[..., None]
-        return a, self.projections(force)
+        return self.response_factors(self.projections(response)), self.projections(force)
+
+    def response_factors(self, projections: np.ndarray) -> np.ndarray:
+        """a = -i (r.phi_n) / (phi_n^T D(kappa_n) phi_n) (Eq. 15) from projections r.phi_n (nf, nw, m)."""
+        return -1j * projections / self.modal_norms[..., None]
 
     def receptance(self, response: np.ndarray, force: np.ndarray, x, *,
                    patch_length: float = 0.0) -> np.ndarray:
