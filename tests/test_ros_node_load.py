@@ -175,12 +175,17 @@ def _kill_point(started: tuple, index: int, delay_s: float, n_sets: int) -> dict
             peer.executor.spin_once(timeout_sec=0)
         while time.monotonic() - start < delay_s:
             peer.executor.spin_once(timeout_sec=0.01)
+        received_decay = _stamps(peer.decay)
+    finally:
+        # the peer goes first: destroying a DDS participant just after its remote one was killed
+        # with SIGKILL crashed Fast DDS twice (a segfault in rclpy's destroy_node); the node keeps
+        # its backlog, so it is still under load when it is killed
+        peer.close()
+    try:
         os.kill(process.pid, signal.SIGKILL)
         killed_at = time.monotonic() - start
         process.wait(timeout=30)
-        received_decay = _stamps(peer.decay)
     finally:
-        peer.close()
         stop(process)
     files_before = [p.name for p in mcap_files(log_dir)]
     stdout = io.StringIO()
@@ -199,7 +204,7 @@ def _kill_point(started: tuple, index: int, delay_s: float, n_sets: int) -> dict
     inputs = [r.data for r in records if r.topic == "/measurement_set"]
     # 1. What the node logged is a gapless prefix of what was sent, byte for byte.
     assert inputs == sent[:len(inputs)]
-    # 2. Everything the node published before the kill (what the peer received) is in the log.
+    # 2. Everything the node published that the peer received (before it left, just before the kill) is in the log.
     logged_decay = [convert.ns_from_stamp(r.message.header.stamp) for r in records if r.topic == "/decay_rate"]
     assert received_decay == logged_decay[:len(received_decay)]
     # 3. Processing is in order: the sets with a decay rate are the first ones logged, and each
